@@ -1,0 +1,98 @@
+"""Named experiments: each is a function returning its typed config.
+
+``smoke`` variants shrink a config to a few seconds of CPU work for the tests.
+"""
+
+import dataclasses
+from typing import Any, Callable
+
+from mjx_dex.agents.ppo import PPOConfig
+from mjx_dex.config import check
+from mjx_dex.tasks import default_config, list_tasks
+
+
+@dataclasses.dataclass(frozen=True)
+class RunConfig:
+    """How a run is executed and recorded (not part of what is learned)."""
+
+    seed: int = 0
+    """Base seed; seed i of num_seeds trains from PRNGKey(seed + i)."""
+    num_seeds: int = 1
+    """Independent seeds trained together in one process (vmap over the key)."""
+    eval_every: int = 10
+    """Iterations between evaluations (also evaluated before training and at the end)."""
+    checkpoint_every: int = 25
+    """Iterations between checkpoints (also written at the end)."""
+    output_dir: str = "runs"
+    progress: bool = True
+    """Show a progress bar."""
+
+    def __post_init__(self):
+        check(self.num_seeds >= 1, "num_seeds", f"must be >= 1, got {self.num_seeds}")
+        check(self.eval_every >= 1, "eval_every", f"must be >= 1, got {self.eval_every}")
+        check(self.checkpoint_every >= 1, "checkpoint_every", f"must be >= 1, got {self.checkpoint_every}")
+
+
+@dataclasses.dataclass(frozen=True)
+class PPOExperiment:
+    """A PPO training run on one registered task."""
+
+    name: str
+    task_name: str
+    task: Any
+    ppo: PPOConfig = PPOConfig()
+    run: RunConfig = RunConfig()
+
+    def __post_init__(self):
+        check(self.task_name in list_tasks(), "task_name", f"unknown task {self.task_name!r}; known: {list_tasks()}")
+
+
+def quickstart() -> PPOExperiment:
+    """A small PPO run on hand_block (rotate_z) that finishes on a laptop CPU in minutes."""
+    return PPOExperiment(
+        name="quickstart",
+        task_name="hand_block",
+        task=default_config("hand_block", variant="rotate_z"),
+        ppo=PPOConfig(
+            num_envs=64,
+            unroll_length=10,
+            num_iterations=60,
+            num_minibatches=4,
+            num_epochs=4,
+            learning_rate=1e-3,
+            entropy_cost=1e-3,
+            policy_hidden_sizes=(128, 128),
+            value_hidden_sizes=(128, 128),
+            num_eval_envs=32,
+        ),
+        run=RunConfig(eval_every=15, checkpoint_every=30),
+    )
+
+
+def smoke(config: PPOExperiment) -> PPOExperiment:
+    """The same experiment at a size that runs in seconds (tests, CI)."""
+    return dataclasses.replace(
+        config,
+        task=dataclasses.replace(config.task, episode_length=10),
+        ppo=dataclasses.replace(
+            config.ppo,
+            num_envs=8,
+            unroll_length=4,
+            num_iterations=2,
+            num_minibatches=2,
+            num_epochs=1,
+            policy_hidden_sizes=(32,),
+            value_hidden_sizes=(32,),
+            num_eval_envs=4,
+        ),
+        run=dataclasses.replace(config.run, eval_every=1, checkpoint_every=1, num_seeds=1),
+    )
+
+
+EXPERIMENTS: dict[str, Callable[[], Any]] = {"quickstart": quickstart}
+
+
+def get_experiment(name: str) -> Any:
+    if name not in EXPERIMENTS:
+        raise ValueError(f"unknown experiment {name!r}; known experiments: {', '.join(sorted(EXPERIMENTS))}")
+    return EXPERIMENTS[name]()

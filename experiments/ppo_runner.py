@@ -1,0 +1,171 @@
+"""Runs a ``PPOExperiment``: jitted iterations, evaluation, logs, checkpoints, report.
+
+Seeds are trained together: the TrainState carries a leading seed axis and the
+iteration is ``jit(vmap(PPO.iteration))``, so 1..N seeds share one compilation.
+Everything the next iteration needs is in the TrainState, and evaluation keys are
+derived from (seed, iteration), so a run resumed from a checkpoint continues exactly
+as the uninterrupted run would.
+"""
+
+import csv
+import datetime
+import json
+import os
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from tqdm.auto import tqdm
+
+from mjx_dex import tasks
+from mjx_dex.agents.ppo import PPO, TrainState, make_envs
+from mjx_dex.checkpoint import Checkpointer, check_compatible
+from mjx_dex.config import to_dict
+from mjx_dex.experiments import report
+
+# Config fields that may change when resuming (how long and how the run is recorded).
+RESUMABLE_FIELDS = {"ppo": ("num_iterations",), "run": ("eval_every", "checkpoint_every", "output_dir", "progress")}
+
+
+def build_agent(config) -> PPO:
+    task = tasks.make(config.task_name, config.task)
+    train_env, eval_env = make_envs(task, config.ppo, config.task.episode_length)
+    return PPO(config.ppo, train_env, eval_env, config.task.episode_length)
+
+
+def seed_keys(config) -> jax.Array:
+    return jnp.stack([jax.random.PRNGKey(config.run.seed + i) for i in range(config.run.num_seeds)])
+
+
+def _comparable(config_dict: dict) -> dict:
+    comparable = json.loads(json.dumps(config_dict))
+    for section, names in RESUMABLE_FIELDS.items():
+        for name in names:
+            comparable.get(section, {}).pop(name, None)
+    return comparable
+
+
+class Trainer:
+    """Holds the jitted functions of one experiment; ``train_state`` has a seed axis."""
+
+    def __init__(self, config):
+        self.config = config
+        self.agent = build_agent(config)
+        self.init = jax.jit(jax.vmap(self.agent.init))
+        self.iteration = jax.jit(jax.vmap(self.agent.iteration))
+        self.evaluate = jax.jit(jax.vmap(self.agent.evaluate))
+
+    def eval_keys(self, iteration: int) -> jax.Array:
+        base = jax.random.PRNGKey(self.config.run.seed + 1_000_003)
+        return jax.vmap(lambda k: jax.random.fold_in(k, iteration))(
+            jnp.stack([jax.random.fold_in(base, i) for i in range(self.config.run.num_seeds)])
+        )
+
+
+def _append_csv(path: str, rows: list[dict]) -> None:
+    if not rows:
+        return
+    exists = os.path.exists(path)
+    with open(path, "a", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        if not exists:
+            writer.writeheader()
+        writer.writerows(rows)
+
+
+def _truncate_csv(path: str, last_iteration: int) -> None:
+    """Drops rows logged after the checkpoint a run resumes from."""
+    if not os.path.exists(path):
+        return
+    with open(path, newline="") as f:
+        rows = [r for r in csv.DictReader(f) if int(r["iteration"]) <= last_iteration]
+    os.remove(path)
+    _append_csv(path, rows)
+
+
+def _per_seed_rows(iteration: int, env_steps: int, metrics: dict) -> list[dict]:
+    host = jax.device_get(metrics)
+    num_seeds = len(next(iter(host.values())))
+    return [
+        {"iteration": iteration, "env_steps": env_steps, "seed": s, **{k: float(v[s]) for k, v in sorted(host.items())}}
+        for s in range(num_seeds)
+    ]
+
+
+def run(config, resume: str | None = None) -> str:
+    """Trains (or resumes) ``config``; returns the run directory."""
+    config_dict = to_dict(config)
+    if resume:
+        run_dir = os.path.abspath(resume.rstrip("/"))
+        if os.path.basename(run_dir) == "checkpoints":
+            run_dir = os.path.dirname(run_dir)
+        checkpointer = Checkpointer(os.path.join(run_dir, "checkpoints"))
+        saved = checkpointer.restore_config()
+        check_compatible(_comparable(saved), _comparable(config_dict), ["name", "task_name", "task", "ppo", "run"])
+    else:
+        stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S-%f")
+        run_dir = os.path.abspath(os.path.join(config.run.output_dir, config.name, stamp))
+        os.makedirs(run_dir)
+        checkpointer = Checkpointer(os.path.join(run_dir, "checkpoints"))
+    with open(os.path.join(run_dir, "config.json"), "w") as f:
+        json.dump(config_dict, f, indent=2, sort_keys=True)
+
+    trainer = Trainer(config)
+    start = time.perf_counter()
+    train_state: TrainState = trainer.init(seed_keys(config))
+    if resume:
+        train_state = checkpointer.restore_state(train_state)
+    first_iteration = int(train_state.iteration[0])
+    for name in ("train.csv", "eval.csv"):
+        _truncate_csv(os.path.join(run_dir, name), first_iteration)
+
+    from tensorboardX import SummaryWriter
+
+    writer = SummaryWriter(os.path.join(run_dir, "tensorboard"))
+    steps_per_iteration = config.ppo.env_steps_per_iteration * config.run.num_seeds
+
+    def log(csv_name: str, iteration: int, metrics: dict) -> dict:
+        rows = _per_seed_rows(iteration, iteration * config.ppo.env_steps_per_iteration, metrics)
+        _append_csv(os.path.join(run_dir, csv_name), rows)
+        means = {k: float(np.mean([r[k] for r in rows])) for k in metrics}
+        for k, v in means.items():
+            writer.add_scalar(k, v, iteration * config.ppo.env_steps_per_iteration)
+        return means
+
+    def evaluate(iteration: int) -> dict:
+        return log("eval.csv", iteration, trainer.evaluate(train_state, trainer.eval_keys(iteration)))
+
+    if first_iteration == 0:
+        evaluate(0)
+    total = config.ppo.num_iterations
+    bar = tqdm(total=total, initial=first_iteration, disable=not config.run.progress, unit="it", dynamic_ncols=True)
+    last_time, timing = None, {}
+    for iteration in range(first_iteration + 1, total + 1):
+        train_state, metrics = trainer.iteration(train_state)
+        means = log("train.csv", iteration, metrics)
+        now = time.perf_counter()
+        if last_time is None:
+            timing["seconds_to_first_iteration"] = now - start
+        else:
+            timing["env_steps_per_second"] = steps_per_iteration / (now - last_time)
+        last_time = now
+        postfix = {
+            "steps/s": f"{timing.get('env_steps_per_second', 0.0):.0f}",
+            "return": f"{means['episode_end/episode/return']:.2f}",
+        }
+        if "episode_end/success" in means:
+            postfix["success"] = f"{means['episode_end/success']:.2f}"
+        bar.set_postfix(postfix)
+        bar.update(1)
+        if iteration % config.run.eval_every == 0 or iteration == total:
+            evaluate(iteration)
+        if iteration % config.run.checkpoint_every == 0 or iteration == total:
+            checkpointer.save(iteration, train_state, config_dict)
+    bar.close()
+    writer.close()
+    checkpointer.close()
+    with open(os.path.join(run_dir, "timing.json"), "w") as f:
+        json.dump(timing, f, indent=2)
+    report.write_report(run_dir, config_dict)
+    return run_dir

@@ -1,0 +1,120 @@
+"""Run reports: learning-curve PNG and ``report.md`` from a run's CSV logs.
+
+Across seeds each value is reported as mean and 95% confidence interval (Student t);
+with one seed the interval is not defined and shown as "n/a".
+"""
+
+import csv
+import json
+import os
+from collections import defaultdict
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from scipy import stats  # noqa: E402
+
+# Metrics shown in the report, when the task logs them.
+REPORTED_METRICS = (
+    "eval/episode/return",
+    "eval/success",
+    "eval/consecutive_successes",
+    "eval/orientation_error_rad",
+    "eval/dropped",
+    "eval/reward/ext",
+    "eval/reward/hand",
+)
+
+
+def read_csv(path: str) -> list[dict]:
+    with open(path, newline="") as f:
+        return [{k: float(v) for k, v in row.items()} for row in csv.DictReader(f)]
+
+
+def mean_and_ci95(values) -> tuple[float, float]:
+    """Mean and half-width of the 95% Student-t interval (nan for fewer than 2 values)."""
+    values = np.asarray(values, dtype=float)
+    if len(values) < 2:
+        return float(values.mean()), float("nan")
+    half_width = stats.t.ppf(0.975, len(values) - 1) * values.std(ddof=1) / np.sqrt(len(values))
+    return float(values.mean()), float(half_width)
+
+
+def by_iteration(rows: list[dict], metric: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(env_steps, mean, ci95) of ``metric`` over seeds, per logged iteration."""
+    grouped = defaultdict(list)
+    steps = {}
+    for row in rows:
+        grouped[row["iteration"]].append(row[metric])
+        steps[row["iteration"]] = row["env_steps"]
+    iterations = sorted(grouped)
+    summary = [mean_and_ci95(grouped[i]) for i in iterations]
+    return (
+        np.array([steps[i] for i in iterations]),
+        np.array([m for m, _ in summary]),
+        np.array([c for _, c in summary]),
+    )
+
+
+def _format(mean: float, ci: float) -> str:
+    return f"{mean:.3f} ± {ci:.3f}" if np.isfinite(ci) else f"{mean:.3f} (n/a)"
+
+
+def plot_curves(eval_rows: list[dict], metrics: list[str], path: str, title: str) -> None:
+    figure, axes = plt.subplots(1, len(metrics), figsize=(4.5 * len(metrics), 3.4), squeeze=False)
+    for axis, metric in zip(axes[0], metrics):
+        steps, mean, ci = by_iteration(eval_rows, metric)
+        axis.plot(steps, mean, marker="o")
+        if np.all(np.isfinite(ci)):
+            axis.fill_between(steps, mean - ci, mean + ci, alpha=0.25)
+        axis.set_xlabel("environment steps")
+        axis.set_title(metric.removeprefix("eval/"))
+        axis.grid(alpha=0.3)
+    figure.suptitle(title)
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+
+
+def write_report(run_dir: str, config: dict) -> str:
+    """Writes ``learning_curve.png`` and ``report.md`` into ``run_dir``; returns the report path."""
+    eval_rows = read_csv(os.path.join(run_dir, "eval.csv"))
+    metrics = [m for m in REPORTED_METRICS if m in eval_rows[0]]
+    plot_curves(eval_rows, metrics[:3], os.path.join(run_dir, "learning_curve.png"), config["name"])
+    iterations = sorted({row["iteration"] for row in eval_rows})
+    first, last = iterations[0], iterations[-1]
+    seeds = sorted({int(row["seed"]) for row in eval_rows})
+
+    lines = [
+        f"# {config['name']}: {config['task_name']}",
+        "",
+        f"Seeds: {len(seeds)} (base seed {config['run']['seed']}); PPO with {config['ppo']['num_envs']} envs x "
+        f"{config['ppo']['unroll_length']} steps per iteration, {config['ppo']['num_iterations']} iterations.",
+        "Values: mean over seeds ± 95% confidence interval (Student t; n/a with one seed) of the "
+        "deterministic-policy evaluation.",
+        "",
+        f"| metric | first evaluation (iteration {int(first)}) | last evaluation (iteration {int(last)}) |",
+        "| --- | --- | --- |",
+    ]
+    for metric in metrics:
+        _, mean, ci = by_iteration(eval_rows, metric)
+        lines.append(f"| {metric.removeprefix('eval/')} | {_format(mean[0], ci[0])} | {_format(mean[-1], ci[-1])} |")
+    lines += ["", "## Evaluations", "", "| iteration | env steps | " + " | ".join(m.removeprefix("eval/") for m in metrics) + " |"]
+    lines.append("| --- | --- |" + " --- |" * len(metrics))
+    columns = {m: by_iteration(eval_rows, m) for m in metrics}
+    for index, iteration in enumerate(iterations):
+        steps = columns[metrics[0]][0][index]
+        cells = [_format(columns[m][1][index], columns[m][2][index]) for m in metrics]
+        lines.append(f"| {int(iteration)} | {int(steps)} | " + " | ".join(cells) + " |")
+    timing_path = os.path.join(run_dir, "timing.json")
+    if os.path.exists(timing_path):
+        with open(timing_path) as f:
+            timing = json.load(f)
+        lines += ["", "## Timing", ""] + [f"- {k}: {v:.1f}" for k, v in sorted(timing.items())]
+    lines += ["", "![learning curve](learning_curve.png)", ""]
+    path = os.path.join(run_dir, "report.md")
+    with open(path, "w") as f:
+        f.write("\n".join(lines))
+    return path

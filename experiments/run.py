@@ -1,0 +1,74 @@
+"""Command line: ``python -m experiments.run NAME [--smoke] [--resume RUN_DIR] [--section.field value ...]``.
+
+``python -m experiments.run --list`` lists the experiments. Every config field can be
+overridden (``--ppo.learning_rate 1e-3``, ``--task.variant xyz``, ``--run.num_seeds 4``);
+``--task_name hand_egg`` switches the task and starts from that task's defaults.
+"""
+
+import argparse
+import dataclasses
+import os
+import sys
+
+import jax
+
+from mjx_dex.checkpoint import CheckpointMismatch
+from mjx_dex.config import ConfigError, apply_overrides, field_names, parse_cli_overrides
+from mjx_dex.experiments import configs, ppo_runner
+from mjx_dex.tasks import default_config
+
+
+def enable_compilation_cache() -> None:
+    """JAX's persistent compilation cache outside the repository (reused across runs)."""
+    cache_dir = os.environ.get("MJX_DEX_COMPILATION_CACHE", os.path.expanduser("~/.cache/mjx_dex/jax"))
+    jax.config.update("jax_compilation_cache_dir", cache_dir)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+    jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
+
+
+def resolve_config(name: str, overrides: dict[str, str], smoke: bool = False):
+    """The experiment's config with the command-line overrides applied (and validated)."""
+    config = configs.get_experiment(name)
+    overrides = dict(overrides)
+    if "task_name" in overrides:
+        task_name = overrides.pop("task_name")
+        config = dataclasses.replace(config, task_name=task_name, task=default_config(task_name))
+    if smoke:
+        config = configs.smoke(config)
+    return apply_overrides(config, overrides)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m experiments.run", description=__doc__.splitlines()[0])
+    parser.add_argument("name", nargs="?", help="experiment name (see --list)")
+    parser.add_argument("--list", action="store_true", help="list the experiments and exit")
+    parser.add_argument("--smoke", action="store_true", help="tiny budget (seconds), for tests")
+    parser.add_argument("--resume", metavar="RUN_DIR", help="continue the run in RUN_DIR from its last checkpoint")
+    parser.add_argument("--show-config", action="store_true", help="print the resolved config's fields and exit")
+    args, rest = parser.parse_known_args(argv)
+    if args.list:
+        for name in sorted(configs.EXPERIMENTS):
+            print(f"{name}: {configs.EXPERIMENTS[name].__doc__.strip().splitlines()[0]}")
+        return 0
+    if not args.name:
+        parser.error("an experiment name is required; use --list to see them")
+    try:
+        config = resolve_config(args.name, parse_cli_overrides(rest), smoke=args.smoke)
+    except (ConfigError, ValueError) as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    if args.show_config:
+        print("\n".join(field_names(config)))
+        return 0
+    enable_compilation_cache()
+    try:
+        run_dir = ppo_runner.run(config, resume=args.resume)
+    except (CheckpointMismatch, FileNotFoundError) as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    print(f"run directory: {run_dir}\nreport: {os.path.join(run_dir, 'report.md')}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""Agents: PPO (Brax-style, jitted end to end)."""

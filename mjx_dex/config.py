@@ -1,0 +1,139 @@
+"""Typed dataclass configs: validation with field names, command-line overrides, JSON.
+
+Every config is a frozen dataclass whose ``__post_init__`` calls ``check``; nested
+configs are fields holding other dataclasses. ``apply_overrides(config,
+{"ppo.learning_rate": "1e-3"})`` returns a new config with converted, validated values.
+"""
+
+import dataclasses
+import json
+import types
+import typing
+from typing import Any, Iterable, Mapping
+
+
+class ConfigError(ValueError):
+    """An invalid configuration value; the message names the field."""
+
+
+def check(condition: bool, field: str, message: str) -> None:
+    if not condition:
+        raise ConfigError(f"invalid config value for {field!r}: {message}")
+
+
+def _convert(text: str, annotation: Any, field: str) -> Any:
+    """Converts a command-line string to the field's annotated type."""
+    origin = typing.get_origin(annotation)
+    if origin is typing.Literal:
+        choices = typing.get_args(annotation)
+        check(text in choices, field, f"{text!r} is not one of {list(choices)}")
+        return text
+    if origin in (typing.Union, types.UnionType):
+        members = [a for a in typing.get_args(annotation) if a is not type(None)]
+        if text.lower() in ("none", "null") and len(members) < len(typing.get_args(annotation)):
+            return None
+        return _convert(text, members[0], field)
+    if origin is tuple:
+        member_types = typing.get_args(annotation)
+        parts = [p.strip() for p in text.strip("()[] ").split(",") if p.strip()]
+        if len(member_types) == 2 and member_types[1] is Ellipsis:
+            return tuple(_convert(p, member_types[0], field) for p in parts)
+        check(len(parts) == len(member_types), field, f"expected {len(member_types)} comma-separated values, got {text!r}")
+        return tuple(_convert(p, t, field) for p, t in zip(parts, member_types))
+    if annotation is bool:
+        lowered = text.lower()
+        check(lowered in ("true", "false", "1", "0", "yes", "no"), field, f"expected true or false, got {text!r}")
+        return lowered in ("true", "1", "yes")
+    if annotation in (int, float, str):
+        try:
+            return annotation(text)
+        except ValueError:
+            raise ConfigError(f"invalid config value for {field!r}: expected {annotation.__name__}, got {text!r}") from None
+    raise ConfigError(f"field {field!r} of type {annotation} cannot be set from the command line")
+
+
+def field_names(config: Any, prefix: str = "") -> list[str]:
+    """All settable dotted field names of a (nested) config."""
+    names = []
+    for f in dataclasses.fields(config):
+        value = getattr(config, f.name)
+        if dataclasses.is_dataclass(value):
+            names += field_names(value, f"{prefix}{f.name}.")
+        else:
+            names.append(prefix + f.name)
+    return names
+
+
+def apply_overrides(config: Any, overrides: Mapping[str, str]) -> Any:
+    """A copy of ``config`` with dotted-name string overrides applied and validated."""
+    nested: dict[str, dict[str, str]] = {}
+    direct: dict[str, Any] = {}
+    hints = typing.get_type_hints(type(config))
+    known = {f.name: f for f in dataclasses.fields(config)}
+    for name, text in overrides.items():
+        head, _, rest = name.partition(".")
+        if head not in known:
+            raise ConfigError(
+                f"unknown config field {name!r}; known fields: {', '.join(field_names(config))}"
+            )
+        value = getattr(config, head)
+        if rest:
+            if not dataclasses.is_dataclass(value):
+                raise ConfigError(f"config field {head!r} has no sub-field {rest!r}")
+            nested.setdefault(head, {})[rest] = text
+        elif dataclasses.is_dataclass(value):
+            raise ConfigError(f"config field {name!r} is a section; set its fields, e.g. {name}.{dataclasses.fields(value)[0].name}")
+        else:
+            direct[head] = _convert(text, hints[head], name)
+    for head, sub_overrides in nested.items():
+        try:
+            direct[head] = apply_overrides(getattr(config, head), sub_overrides)
+        except ConfigError as error:
+            raise ConfigError(str(error).replace("'", f"'{head}.", 1)) from None
+    return dataclasses.replace(config, **direct)
+
+
+def parse_cli_overrides(arguments: Iterable[str]) -> dict[str, str]:
+    """``["--ppo.learning_rate", "1e-3", "--seed=2"]`` -> ``{"ppo.learning_rate": "1e-3", "seed": "2"}``."""
+    arguments = list(arguments)
+    overrides, index = {}, 0
+    while index < len(arguments):
+        argument = arguments[index]
+        if not argument.startswith("--"):
+            raise ConfigError(f"expected --section.field value, got {argument!r}")
+        name = argument[2:]
+        if "=" in name:
+            name, value = name.split("=", 1)
+        else:
+            if index + 1 >= len(arguments):
+                raise ConfigError(f"missing value for --{name}")
+            index += 1
+            value = arguments[index]
+        overrides[name] = value
+        index += 1
+    return overrides
+
+
+def to_dict(config: Any) -> dict[str, Any]:
+    return dataclasses.asdict(config)
+
+
+def to_json(config: Any) -> str:
+    return json.dumps(to_dict(config), indent=2, sort_keys=True)
+
+
+def from_dict(config_type: type, values: Mapping[str, Any]) -> Any:
+    """Rebuilds a (nested) config from ``to_dict`` output; lists become tuples."""
+    hints = typing.get_type_hints(config_type)
+    kwargs = {}
+    for f in dataclasses.fields(config_type):
+        if f.name not in values:
+            continue
+        value = values[f.name]
+        annotation = hints[f.name]
+        if dataclasses.is_dataclass(annotation) and isinstance(value, Mapping):
+            value = from_dict(annotation, value)
+        elif isinstance(value, list):
+            value = tuple(tuple(v) if isinstance(v, list) else v for v in value)
+        kwargs[f.name] = value
+    return config_type(**kwargs)

@@ -1,0 +1,245 @@
+"""Wrappers around the task protocol: each is a Brax ``Wrapper`` with pure reset/step.
+
+The training stack, innermost first (``wrap_for_training`` builds it):
+
+    task -> DomainRandomization -> ActionEMA -> ObservationHistory
+         -> DivergenceGuard -> EpisodeWrapper -> AutoReset -> VmapWrapper
+
+Everything inside ``VmapWrapper`` acts on one environment. Episode ends are kept
+apart: ``done`` is termination OR truncation, ``info["truncation"]`` marks time-outs
+(so a trainer bootstraps through them), and ``info["final_obs"]`` holds the
+observation reached before an automatic reset.
+"""
+
+from typing import Callable, Mapping
+
+import jax
+import jax.numpy as jnp
+from brax.envs.base import Env, State, Wrapper
+from mujoco import mjx
+
+from mjx_dex.task import MjxTask
+
+DomainSampler = Callable[[jax.Array, mjx.Model], Mapping[str, jax.Array]]
+
+
+def _select(pred: jax.Array, on_true, on_false):
+    """Tree-wise where(pred, on_true, on_false) with a scalar predicate."""
+    return jax.tree.map(lambda a, b: jnp.where(pred, a, b), on_true, on_false)
+
+
+class DomainRandomization(Wrapper):
+    """Per-episode physical parameters over a batched ``mjx.Model``.
+
+    ``sample_fn(rng, mjx_model)`` returns replacements for ``mjx.Model`` fields
+    (e.g. ``{"body_mass": ..., "geom_friction": ...}``) with the fields' own shapes.
+    They are drawn at every reset, kept in ``info["domain"]`` and applied at every
+    step, so under ``vmap`` each environment simulates its own model. Wraps an
+    ``MjxTask`` directly.
+    """
+
+    def __init__(self, env: Env, sample_fn: DomainSampler):
+        if not isinstance(env, MjxTask):
+            raise TypeError(f"DomainRandomization must wrap an MjxTask directly, got {type(env).__name__}")
+        super().__init__(env)
+        self.sample_fn = sample_fn
+
+    def _task_for(self, domain: Mapping[str, jax.Array]) -> MjxTask:
+        return self.env.with_model(self.env.mjx_model.replace(**domain))
+
+    def reset(self, rng: jax.Array) -> State:
+        domain_rng, reset_rng = jax.random.split(rng)
+        domain = dict(self.sample_fn(domain_rng, self.env.mjx_model))
+        unknown = sorted(set(domain) - set(self.env.mjx_model.__dataclass_fields__))
+        if unknown:
+            raise ValueError(f"DomainRandomization: {unknown} are not mjx.Model fields")
+        state = self._task_for(domain).reset(reset_rng)
+        return state.replace(info={**state.info, "domain": domain})
+
+    def step(self, state: State, action: jax.Array) -> State:
+        domain = state.info["domain"]
+        next_state = self._task_for(domain).step(state, action)
+        return next_state.replace(info={**next_state.info, "domain": domain})
+
+
+class ActionEMA(Wrapper):
+    """Exponential moving average of actions: a~_t = eta a_t + (1 - eta) a~_{t-1} (seed 004)."""
+
+    def __init__(self, env: Env, eta: float):
+        if not 0.0 < eta <= 1.0:
+            raise ValueError(f"ActionEMA: eta must be in (0, 1], got {eta}")
+        super().__init__(env)
+        self.eta = eta
+
+    def reset(self, rng: jax.Array) -> State:
+        state = self.env.reset(rng)
+        return state.replace(info={**state.info, "filtered_action": jnp.zeros(self.env.action_size, jnp.float32)})
+
+    def step(self, state: State, action: jax.Array) -> State:
+        filtered = self.eta * action + (1.0 - self.eta) * state.info["filtered_action"]
+        next_state = self.env.step(state, filtered)
+        return next_state.replace(info={**next_state.info, "filtered_action": filtered})
+
+
+class ObservationHistory(Wrapper):
+    """Replaces ``obs[key]`` by its last ``length`` values, newest first, flattened.
+
+    At reset the history is filled with the first observation.
+    """
+
+    def __init__(self, env: Env, key: str, length: int):
+        if length < 1:
+            raise ValueError(f"ObservationHistory: length must be >= 1, got {length}")
+        super().__init__(env)
+        self.key, self.length = key, length
+
+    @property
+    def observation_size(self):
+        sizes = dict(self.env.observation_size)
+        if self.key not in sizes:
+            raise KeyError(f"ObservationHistory: no observation {self.key!r}; the task has {sorted(sizes)}")
+        sizes[self.key] = (self.length * sizes[self.key][-1],)
+        return sizes
+
+    def _with_history(self, state: State, history: jax.Array) -> State:
+        info = {**state.info, f"history/{self.key}": history}
+        return state.replace(obs={**state.obs, self.key: history.reshape(-1)}, info=info)
+
+    def reset(self, rng: jax.Array) -> State:
+        state = self.env.reset(rng)
+        history = jnp.tile(state.obs[self.key][None], (self.length, 1))
+        return self._with_history(state, history)
+
+    def step(self, state: State, action: jax.Array) -> State:
+        next_state = self.env.step(state, action)
+        history = state.info[f"history/{self.key}"]
+        history = jnp.concatenate([next_state.obs[self.key][None], history[:-1]], axis=0)
+        return self._with_history(next_state, history)
+
+
+class DivergenceGuard(Wrapper):
+    """Turns a diverged simulation (non-finite qpos, qvel or observation) into a termination.
+
+    The diverged environment gets done = 1, zero rewards and finite observations, and
+    ``metrics["diverged"] = 1``; ``AutoReset`` then starts it afresh. Other
+    environments of the batch and the learner never see the NaN (SPEC section 7).
+    """
+
+    def reset(self, rng: jax.Array) -> State:
+        state = self.env.reset(rng)
+        return state.replace(metrics={**state.metrics, "diverged": jnp.zeros((), jnp.float32)})
+
+    def step(self, state: State, action: jax.Array) -> State:
+        next_state = self.env.step(state, action)
+        leaves = [next_state.pipeline_state.qpos, next_state.pipeline_state.qvel, *jax.tree.leaves(next_state.obs)]
+        finite = jnp.all(jnp.stack([jnp.all(jnp.isfinite(leaf)) for leaf in leaves]))
+        diverged = ~finite
+        zero_if_diverged = lambda x: jnp.where(diverged, jnp.zeros_like(x), x)
+        info = dict(next_state.info)
+        if "rewards" in info:
+            info["rewards"] = jax.tree.map(zero_if_diverged, info["rewards"])
+        return next_state.replace(
+            obs=jax.tree.map(lambda x: jnp.where(diverged, 0.0, jnp.nan_to_num(x)).astype(x.dtype), next_state.obs),
+            reward=zero_if_diverged(next_state.reward),
+            done=jnp.where(diverged, 1.0, next_state.done).astype(jnp.float32),
+            info=info,
+            metrics={**next_state.metrics, "diverged": diverged.astype(jnp.float32)},
+        )
+
+
+class EpisodeWrapper(Wrapper):
+    """Ends episodes after ``episode_length`` steps, marking them as truncated.
+
+    Adds ``info["steps"]``, ``info["truncation"]`` (1.0 when the episode ended by
+    time-out and not by termination) and running ``metrics["episode/return"]`` and
+    ``metrics["episode/length"]`` (the values of the episode so far, this step included).
+    """
+
+    def __init__(self, env: Env, episode_length: int):
+        if episode_length < 1:
+            raise ValueError(f"EpisodeWrapper: episode_length must be >= 1, got {episode_length}")
+        super().__init__(env)
+        self.episode_length = episode_length
+
+    def reset(self, rng: jax.Array) -> State:
+        state = self.env.reset(rng)
+        zero = jnp.zeros((), jnp.float32)
+        info = {**state.info, "steps": zero, "truncation": zero}
+        metrics = {**state.metrics, "episode/return": zero, "episode/length": zero}
+        return state.replace(info=info, metrics=metrics)
+
+    def step(self, state: State, action: jax.Array) -> State:
+        next_state = self.env.step(state, action)
+        steps = state.info["steps"] + 1.0
+        truncation = ((steps >= self.episode_length) & (next_state.done == 0.0)).astype(jnp.float32)
+        done = jnp.maximum(next_state.done, truncation)
+        metrics = {
+            **next_state.metrics,
+            "episode/return": state.metrics["episode/return"] + next_state.reward,
+            "episode/length": steps,
+        }
+        info = {**next_state.info, "steps": steps, "truncation": truncation}
+        return next_state.replace(done=done, info=info, metrics=metrics)
+
+
+class AutoReset(Wrapper):
+    """Starts a fresh episode (a new ``reset`` with its own key) where ``done``.
+
+    The returned state carries the step's reward, done and metrics, the reset
+    episode's pipeline state, observation and info, and ``info["final_obs"]``, the
+    observation the step reached (equal to ``obs`` where not done).
+    """
+
+    def reset(self, rng: jax.Array) -> State:
+        rng, reset_rng = jax.random.split(rng)
+        state = self.env.reset(reset_rng)
+        return state.replace(info={**state.info, "autoreset_rng": rng, "final_obs": state.obs})
+
+    def step(self, state: State, action: jax.Array) -> State:
+        info = {k: v for k, v in state.info.items() if k not in ("autoreset_rng", "final_obs")}
+        next_state = self.env.step(state.replace(info=info), action)
+        rng, reset_rng = jax.random.split(state.info["autoreset_rng"])
+        fresh = self.env.reset(reset_rng)
+        done = next_state.done > 0.0
+        pipeline_state, obs, info = _select(
+            done, (fresh.pipeline_state, fresh.obs, fresh.info), (next_state.pipeline_state, next_state.obs, next_state.info)
+        )
+        info = {**info, "autoreset_rng": rng, "final_obs": next_state.obs}
+        return next_state.replace(pipeline_state=pipeline_state, obs=obs, info=info)
+
+
+class VmapWrapper(Wrapper):
+    """Batches a single-environment task: ``reset(rngs)`` takes one key per environment."""
+
+    def reset(self, rng: jax.Array) -> State:
+        if rng.ndim != 2:
+            raise ValueError(f"VmapWrapper.reset expects a batch of keys of shape (num_envs, 2), got {rng.shape}")
+        return jax.vmap(self.env.reset)(rng)
+
+    def step(self, state: State, action: jax.Array) -> State:
+        if action.ndim != 2 or action.shape[-1] != self.env.action_size:
+            raise ValueError(
+                f"VmapWrapper.step expects actions of shape (num_envs, {self.env.action_size}), got {action.shape}"
+            )
+        return jax.vmap(self.env.step)(state, action)
+
+
+def wrap_for_training(
+    task: Env,
+    episode_length: int,
+    domain_sampler: DomainSampler | None = None,
+    action_ema_eta: float | None = None,
+    history: Mapping[str, int] | None = None,
+) -> Env:
+    """The standard training stack around a single-environment task (see module doc)."""
+    env = task
+    if domain_sampler is not None:
+        env = DomainRandomization(env, domain_sampler)
+    if action_ema_eta is not None:
+        env = ActionEMA(env, action_ema_eta)
+    for key, length in (history or {}).items():
+        env = ObservationHistory(env, key, length)
+    env = DivergenceGuard(env)
+    env = EpisodeWrapper(env, episode_length)
+    env = AutoReset(env)
+    return VmapWrapper(env)

@@ -1,0 +1,1 @@
+"""Flax networks of mjx_dex agents."""

@@ -1,0 +1,59 @@
+"""Actor and critic networks (flax.linen)."""
+
+from typing import Callable, Sequence
+
+import flax.linen as nn
+import jax
+import jax.numpy as jnp
+
+ACTIVATIONS: dict[str, Callable[[jax.Array], jax.Array]] = {
+    "swish": nn.swish,
+    "tanh": nn.tanh,
+    "relu": nn.relu,
+    "elu": nn.elu,
+}
+
+
+class MLP(nn.Module):
+    """Dense layers with an activation between them; the last layer is linear."""
+
+    hidden_sizes: Sequence[int]
+    output_size: int
+    activation: str = "swish"
+    output_scale: float = 1.0
+
+    @nn.compact
+    def __call__(self, x: jax.Array) -> jax.Array:
+        act = ACTIVATIONS[self.activation]
+        for size in self.hidden_sizes:
+            x = act(nn.Dense(size, kernel_init=nn.initializers.orthogonal(jnp.sqrt(2.0)))(x))
+        return nn.Dense(self.output_size, kernel_init=nn.initializers.orthogonal(self.output_scale))(x)
+
+
+class GaussianPolicy(nn.Module):
+    """Mean of a diagonal Gaussian over pre-tanh actions, with a state-independent log std."""
+
+    hidden_sizes: Sequence[int]
+    action_size: int
+    activation: str = "swish"
+    init_action_std: float = 0.5
+
+    @nn.compact
+    def __call__(self, obs: jax.Array) -> tuple[jax.Array, jax.Array]:
+        mean = MLP(self.hidden_sizes, self.action_size, self.activation, output_scale=0.01)(obs)
+        log_std = self.param(
+            "log_std", nn.initializers.constant(jnp.log(self.init_action_std)), (self.action_size,)
+        )
+        return mean, jnp.broadcast_to(log_std, mean.shape)
+
+
+class ValueHeads(nn.Module):
+    """One value per named head on a shared torso: output (..., len(head_names))."""
+
+    hidden_sizes: Sequence[int]
+    head_names: Sequence[str]
+    activation: str = "swish"
+
+    @nn.compact
+    def __call__(self, obs: jax.Array) -> jax.Array:
+        return MLP(self.hidden_sizes, len(self.head_names), self.activation)(obs)
