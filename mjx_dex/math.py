@@ -13,7 +13,7 @@ def quat_normalize(q: jax.Array) -> jax.Array:
 
 def quat_conjugate(q: jax.Array) -> jax.Array:
     """Inverse of a unit quaternion."""
-    return q * jnp.array([1.0, -1.0, -1.0, -1.0], dtype=q.dtype)
+    return q * jnp.array([1.0, -1.0, -1.0, -1.0])
 
 
 def quat_mul(a: jax.Array, b: jax.Array) -> jax.Array:

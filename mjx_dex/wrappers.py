@@ -28,6 +28,13 @@ def _select(pred: jax.Array, on_true, on_false):
     return jax.tree.map(lambda a, b: jnp.where(pred, a, b), on_true, on_false)
 
 
+def _physics_leaves(pipeline_state) -> list[jax.Array]:
+    """qpos and qvel of MJX data; every floating-point leaf of any other pipeline state."""
+    if isinstance(pipeline_state, mjx.Data):
+        return [pipeline_state.qpos, pipeline_state.qvel]
+    return [x for x in jax.tree.leaves(pipeline_state) if jnp.issubdtype(x.dtype, jnp.inexact)]
+
+
 class DomainRandomization(Wrapper):
     """Per-episode physical parameters over a batched ``mjx.Model``.
 
@@ -131,7 +138,7 @@ class DivergenceGuard(Wrapper):
 
     def step(self, state: State, action: jax.Array) -> State:
         next_state = self.env.step(state, action)
-        leaves = [next_state.pipeline_state.qpos, next_state.pipeline_state.qvel, *jax.tree.leaves(next_state.obs)]
+        leaves = [*_physics_leaves(next_state.pipeline_state), *jax.tree.leaves(next_state.obs)]
         finite = jnp.all(jnp.stack([jnp.all(jnp.isfinite(leaf)) for leaf in leaves]))
         diverged = ~finite
         zero_if_diverged = lambda x: jnp.where(diverged, jnp.zeros_like(x), x)

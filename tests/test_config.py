@@ -1,0 +1,87 @@
+"""Config validation and command-line overrides: bad input names the field."""
+
+import dataclasses
+
+import pytest
+
+from mjx_dex.agents.ppo import PPOConfig
+from mjx_dex.config import ConfigError, apply_overrides, from_dict, parse_cli_overrides, to_dict
+from mjx_dex.experiments.configs import get_experiment
+from mjx_dex.tasks import HandManipulateConfig
+
+
+@pytest.mark.parametrize(
+    "field, value",
+    [("num_envs", 0), ("num_envs", -4), ("learning_rate", 0.0), ("learning_rate", -1e-3), ("unroll_length", 0), ("discount", 1.5)],
+)
+def test_ppo_config_refuses_invalid_values_naming_the_field(field, value):
+    with pytest.raises(ConfigError, match=field):
+        PPOConfig(**{field: value})
+
+
+def test_ppo_config_refuses_minibatches_that_do_not_divide_the_batch():
+    with pytest.raises(ConfigError, match="num_minibatches.*does not divide.*= 30"):
+        PPOConfig(num_envs=10, unroll_length=3, num_minibatches=4)
+
+
+def test_ppo_config_needs_one_coefficient_per_head():
+    with pytest.raises(ConfigError, match="head_coefficients"):
+        PPOConfig(value_heads=("ext", "hand"), head_coefficients=(1.0,))
+
+
+@pytest.mark.parametrize("field", ["rotation_threshold_rad", "position_threshold_m", "sim_dt_s", "drop_height_m"])
+def test_task_config_refuses_non_positive_thresholds(field):
+    with pytest.raises(ConfigError, match=field):
+        HandManipulateConfig(**{field: 0.0})
+
+
+def test_task_config_refuses_unknown_variant_and_bad_posture():
+    with pytest.raises(ConfigError, match="variant"):
+        HandManipulateConfig(variant="spin")
+    with pytest.raises(ConfigError, match="precision_grasp_posture"):
+        HandManipulateConfig(precision_grasp_posture=(0.0,) * 3)
+    with pytest.raises(ConfigError, match="ctrl_dt_s"):
+        HandManipulateConfig(ctrl_dt_s=0.04, sim_dt_s=0.03)
+
+
+def test_overrides_convert_types_and_nest():
+    config = get_experiment("quickstart")
+    overrides = parse_cli_overrides(
+        ["--ppo.learning_rate", "1e-3", "--ppo.policy_hidden_sizes=64,64", "--task.variant", "xyz", "--run.progress", "false"]
+    )
+    updated = apply_overrides(config, overrides)
+    assert updated.ppo.learning_rate == 1e-3
+    assert updated.ppo.policy_hidden_sizes == (64, 64)
+    assert updated.task.variant == "xyz"
+    assert updated.run.progress is False
+    assert updated.ppo.num_envs == config.ppo.num_envs
+
+
+@pytest.mark.parametrize(
+    "overrides, message",
+    [
+        ({"ppo.num_envs": "0"}, "num_envs"),
+        ({"ppo.num_envs": "many"}, r"ppo.num_envs.*expected int"),
+        ({"ppo.not_a_field": "1"}, "unknown config field 'ppo.not_a_field'"),
+        ({"nonsense": "1"}, "unknown config field 'nonsense'"),
+        ({"task.variant": "spin"}, "variant"),
+        ({"ppo": "1"}, "is a section"),
+        ({"task.rotation_threshold_rad": "-0.1"}, "rotation_threshold_rad"),
+    ],
+)
+def test_bad_overrides_are_refused_with_the_field_name(overrides, message):
+    with pytest.raises(ConfigError, match=message):
+        apply_overrides(get_experiment("quickstart"), overrides)
+
+
+def test_cli_parser_refuses_dangling_flags():
+    with pytest.raises(ConfigError, match="missing value"):
+        parse_cli_overrides(["--ppo.num_envs"])
+    with pytest.raises(ConfigError, match="expected --section.field"):
+        parse_cli_overrides(["ppo.num_envs", "3"])
+
+
+def test_config_round_trips_through_dict():
+    config = PPOConfig(policy_hidden_sizes=(8, 8), value_heads=("a", "b"), head_coefficients=(1.0, 0.5))
+    assert from_dict(PPOConfig, to_dict(config)) == config
+    assert dataclasses.asdict(from_dict(PPOConfig, to_dict(config))) == to_dict(config)

@@ -1,0 +1,124 @@
+"""Wrapper behaviour on small tasks that compile in a second."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from mjx_dex import wrappers
+from toy_tasks import FallingBall, PointReach
+
+
+def rollout(env, state, actions):
+    def step(state, action):
+        state = env.step(state, action)
+        return state, state
+
+    return jax.jit(lambda s, a: jax.lax.scan(step, s, a))(state, actions)
+
+
+def test_episode_wrapper_truncates_and_keeps_termination_apart():
+    env = wrappers.VmapWrapper(wrappers.EpisodeWrapper(PointReach(), episode_length=5))
+    state = env.reset(jax.random.split(jax.random.PRNGKey(0), 2))
+    # env 0 stays put (truncated at step 5); env 1 runs off the line (terminated)
+    actions = jnp.stack([jnp.zeros((8, 1)), 10 * jnp.ones((8, 1))], axis=1)
+    _, states = rollout(env, state, actions)
+    done, truncation = np.asarray(states.done), np.asarray(states.info["truncation"])
+    assert done[4, 0] == 1.0 and truncation[4, 0] == 1.0 and done[:4, 0].sum() == 0
+    first_done = int(np.argmax(done[:, 1]))
+    assert first_done < 4 and truncation[first_done, 1] == 0.0
+    np.testing.assert_allclose(states.metrics["episode/length"][:5, 0], [1, 2, 3, 4, 5])
+
+
+def test_auto_reset_starts_a_fresh_episode_and_keeps_the_final_observation():
+    env = wrappers.wrap_for_training(PointReach(), episode_length=3)
+    state = env.reset(jax.random.split(jax.random.PRNGKey(1), 4))
+    _, states = rollout(env, state, jnp.zeros((7, 4, 1)))
+    done = np.asarray(states.done)
+    np.testing.assert_array_equal(done[:, 0], [0, 0, 1, 0, 0, 1, 0])
+    # at a reset step the observation is the new episode's, the final one is kept apart
+    assert not np.allclose(states.obs["state"][2], states.info["final_obs"]["state"][2])
+    np.testing.assert_allclose(states.obs["state"][1], states.info["final_obs"]["state"][1])
+    # each reset draws a new goal
+    goals = np.asarray(states.obs["state"][:, 0, 1])
+    assert goals[2] != goals[1] and goals[5] != goals[4] and goals[3] == goals[2]
+    np.testing.assert_array_equal(states.info["steps"][:, 0], [1, 2, 0, 1, 2, 0, 1])
+
+
+def test_divergence_guard_resets_only_the_diverged_env_and_counts_it():
+    env = wrappers.wrap_for_training(FallingBall(nan_at_step=3), episode_length=100)
+    state = env.reset(jax.random.split(jax.random.PRNGKey(2), 3))
+    _, states = rollout(env, state, jnp.zeros((5, 3, 1)))
+    diverged = np.asarray(states.metrics["diverged"])
+    np.testing.assert_array_equal(diverged[:, 0], [0, 0, 1, 0, 0])
+    assert np.all(np.isfinite(states.obs["state"])) and np.all(np.isfinite(states.reward))
+    assert np.all(np.isfinite(states.pipeline_state.qvel))
+    np.testing.assert_array_equal(states.reward[2], 0.0)
+    np.testing.assert_array_equal(states.done[2], 1.0)
+
+
+def test_domain_randomization_gives_each_env_its_own_model():
+    def sample_gravity(rng, model):
+        return {"opt": model.opt.replace(gravity=jnp.array([0.0, 0.0, -jax.random.uniform(rng, (), minval=1.0, maxval=20.0)]))}
+
+    task = FallingBall()
+    env = wrappers.VmapWrapper(wrappers.DomainRandomization(task, sample_gravity))
+    state = env.reset(jax.random.split(jax.random.PRNGKey(3), 4))
+    start = np.asarray(state.pipeline_state.qpos[:, 2])
+    final, _ = rollout(env, state, jnp.zeros((20, 4, 1)))
+    gravity = -np.asarray(state.info["domain"]["opt"].gravity[:, 2])
+    fallen = start - np.asarray(final.pipeline_state.qpos[:, 2])
+    assert len(set(np.round(gravity, 4))) == 4
+    # distance fallen in 0.2 s grows with gravity (g t^2 / 2 with semi-implicit Euler)
+    assert np.all(np.diff(fallen[np.argsort(gravity)]) > 0)
+    np.testing.assert_allclose(fallen / gravity, fallen[0] / gravity[0], rtol=1e-3)
+
+
+def test_domain_randomization_refuses_unknown_model_fields():
+    env = wrappers.DomainRandomization(FallingBall(), lambda rng, model: {"not_a_field": jnp.zeros(1)})
+    with pytest.raises(ValueError, match="not_a_field"):
+        env.reset(jax.random.PRNGKey(0))
+
+
+def test_action_ema_matches_numpy_reference():
+    eta = 0.3
+
+    class Recorder(PointReach):
+        def step(self, state, action):
+            next_state = super().step(state, action)
+            return next_state.replace(info={**next_state.info, "applied": action})
+
+    class RecordingPointReach(Recorder):
+        def reset(self, rng):
+            state = super().reset(rng)
+            return state.replace(info={**state.info, "applied": jnp.zeros(1)})
+
+    env = wrappers.ActionEMA(RecordingPointReach(), eta)
+    actions = jax.random.uniform(jax.random.PRNGKey(4), (10, 1), minval=-1, maxval=1)
+    _, states = rollout(env, env.reset(jax.random.PRNGKey(5)), actions)
+    expected, filtered = [], np.zeros(1)
+    for action in np.asarray(actions):
+        filtered = eta * action + (1 - eta) * filtered
+        expected.append(filtered)
+    np.testing.assert_allclose(states.info["applied"], np.array(expected), rtol=1e-5, atol=1e-6)
+
+
+def test_observation_history_stacks_newest_first():
+    env = wrappers.ObservationHistory(PointReach(), "state", length=3)
+    assert env.observation_size["state"] == (6,)
+    state = env.reset(jax.random.PRNGKey(6))
+    first = np.asarray(state.obs["state"][:2])
+    np.testing.assert_allclose(state.obs["state"], np.tile(first, 3))
+    _, states = rollout(env, state, jnp.ones((2, 1)) * 0.5)
+    history = np.asarray(states.obs["state"][1]).reshape(3, 2)
+    np.testing.assert_allclose(history[2], first)
+    np.testing.assert_allclose(history[0, 0], first[0] + 0.2, rtol=1e-5)
+
+
+def test_vmap_wrapper_refuses_wrong_batch_shapes():
+    env = wrappers.VmapWrapper(PointReach())
+    with pytest.raises(ValueError, match=r"\(num_envs, 2\)"):
+        env.reset(jax.random.PRNGKey(0))
+    state = env.reset(jax.random.split(jax.random.PRNGKey(0), 3))
+    with pytest.raises(ValueError, match=r"\(num_envs, 1\)"):
+        env.step(state, jnp.zeros((3, 2)))
