@@ -1,0 +1,85 @@
+"""PPO learns, trains several seeds under vmap, and is deterministic."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from mjx_dex.agents.ppo import PPO, PPOConfig, make_envs, train
+from toy_tasks import PointReach
+
+EPISODE_LENGTH = 20
+CONFIG = PPOConfig(
+    num_envs=32,
+    unroll_length=20,
+    num_iterations=25,
+    num_minibatches=4,
+    num_epochs=4,
+    learning_rate=3e-3,
+    entropy_cost=0.0,
+    policy_hidden_sizes=(32, 32),
+    value_hidden_sizes=(32, 32),
+    num_eval_envs=64,
+)
+
+
+@pytest.fixture(scope="module")
+def trained():
+    keys = jnp.stack([jax.random.PRNGKey(0), jax.random.PRNGKey(1)])
+    final_states, metrics = jax.jit(jax.vmap(lambda key: train(CONFIG, PointReach(), key, EPISODE_LENGTH)))(keys)
+    return keys, final_states, metrics
+
+
+def test_learning_improves_the_evaluation_return(trained):
+    keys, final_states, _ = trained
+    train_env, eval_env = make_envs(PointReach(), CONFIG, EPISODE_LENGTH)
+    agent = PPO(CONFIG, train_env, eval_env, EPISODE_LENGTH)
+    evaluate = jax.jit(jax.vmap(agent.evaluate))
+    before = evaluate(jax.vmap(agent.init)(keys), keys)["eval/episode/return"]
+    after = evaluate(final_states, keys)["eval/episode/return"]
+    # a point 0-2 away from its goal: the untrained policy barely moves, a good one gets close
+    assert np.all(np.asarray(after) > np.asarray(before) + 3.0), (before, after)
+    assert np.all(np.asarray(after) > -6.0)
+
+
+def test_seeds_trained_under_vmap_differ_and_metrics_are_finite(trained):
+    _, final_states, metrics = trained
+    assert final_states.iteration.tolist() == [CONFIG.num_iterations] * 2
+    kernel = jax.tree.leaves(final_states.params["policy"])[0]
+    assert not np.allclose(kernel[0], kernel[1])
+    for name in ("loss/policy", "loss/value", "loss/value_reward", "loss/entropy", "episode_end/episode/return"):
+        assert metrics[name].shape == (2, CONFIG.num_iterations)
+        assert np.all(np.isfinite(metrics[name]))
+    assert all(np.all(np.isfinite(leaf)) for leaf in jax.tree.leaves(final_states.params))
+
+
+def test_training_is_deterministic_given_the_key():
+    config = PPOConfig(
+        num_envs=8, unroll_length=8, num_iterations=3, num_minibatches=2, num_epochs=2,
+        policy_hidden_sizes=(16,), value_hidden_sizes=(16,),
+    )  # fmt: skip
+    run = jax.jit(lambda key: train(config, PointReach(), key, EPISODE_LENGTH)[0].params)
+    first, second, other = run(jax.random.PRNGKey(3)), run(jax.random.PRNGKey(3)), run(jax.random.PRNGKey(4))
+    for a, b in zip(jax.tree.leaves(first), jax.tree.leaves(second)):
+        np.testing.assert_array_equal(a, b)
+    assert not np.allclose(jax.tree.leaves(first)[0], jax.tree.leaves(other)[0])
+
+
+def test_multiple_named_heads_learn_their_own_rewards():
+    config = PPOConfig(
+        num_envs=8, unroll_length=8, num_iterations=2, num_minibatches=2, num_epochs=1,
+        policy_hidden_sizes=(8,), value_hidden_sizes=(8,),
+        value_heads=("reward", "distance"), head_coefficients=(1.0, 0.5),
+    )  # fmt: skip
+    final_state, metrics = jax.jit(lambda key: train(config, PointReach(), key, EPISODE_LENGTH))(jax.random.PRNGKey(0))
+    assert jax.tree.leaves(final_state.params["value"])[-1].shape[-1] == 2
+    assert np.all(np.isfinite(metrics["loss/value_distance"])) and np.all(np.isfinite(metrics["loss/value_reward"]))
+
+
+def test_ppo_refuses_observation_keys_the_task_lacks():
+    from mjx_dex.config import ConfigError
+
+    config = PPOConfig(num_envs=4, unroll_length=2, num_minibatches=2, value_obs_key="camera")
+    train_env, eval_env = make_envs(PointReach(), config, EPISODE_LENGTH)
+    with pytest.raises(ConfigError, match="value_obs_key.*'camera'"):
+        PPO(config, train_env, eval_env, EPISODE_LENGTH)

@@ -1,0 +1,110 @@
+"""Runs of experiments.run: exact resume, refusals, interrupted checkpoints, reports, CLI."""
+
+import dataclasses
+import os
+import shutil
+import subprocess
+import sys
+
+import jax
+import numpy as np
+import pytest
+
+from mjx_dex.checkpoint import Checkpointer, CheckpointMismatch
+from mjx_dex.experiments import configs, ppo_runner
+from mjx_dex.experiments.run import main, resolve_config
+
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def smoke_config(tmp_path, num_iterations):
+    config = resolve_config("quickstart", {"run.progress": "false", "run.output_dir": str(tmp_path)}, smoke=True)
+    return dataclasses.replace(config, ppo=dataclasses.replace(config.ppo, num_iterations=num_iterations))
+
+
+def final_state(run_dir, config):
+    trainer = ppo_runner.Trainer(config)
+    like = trainer.init(ppo_runner.seed_keys(config))
+    return Checkpointer(os.path.join(run_dir, "checkpoints")).restore_state(like)
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    """One uninterrupted 2-iteration run, and a 1-iteration run resumed to 2."""
+    tmp_path = tmp_path_factory.mktemp("runs")
+    full = ppo_runner.run(smoke_config(tmp_path, 2))
+    half = ppo_runner.run(smoke_config(tmp_path, 1))
+    shutil.copytree(half, half + "-before-resume")
+    resumed = ppo_runner.run(smoke_config(tmp_path, 2), resume=half)
+    return tmp_path, full, half + "-before-resume", resumed
+
+
+def test_resumed_run_equals_the_uninterrupted_run(runs):
+    tmp_path, full, _, resumed = runs
+    assert resumed != full
+    config = smoke_config(tmp_path, 2)
+    a, b = final_state(full, config), final_state(resumed, config)
+    assert int(a.iteration[0]) == int(b.iteration[0]) == 2
+    for x, y in zip(jax.tree.leaves((a.params, a.opt_state, a.obs_stats, a.rng)), jax.tree.leaves((b.params, b.opt_state, b.obs_stats, b.rng))):
+        np.testing.assert_array_equal(x, y)
+    np.testing.assert_array_equal(a.env_state.obs["state"], b.env_state.obs["state"])
+    with open(os.path.join(full, "eval.csv")) as f, open(os.path.join(resumed, "eval.csv")) as g:
+        assert f.read() == g.read()
+
+
+def test_run_directory_holds_config_metrics_plots_report(runs):
+    _, full, _, _ = runs
+    for name in ("config.json", "train.csv", "eval.csv", "learning_curve.png", "report.md", "timing.json"):
+        assert os.path.exists(os.path.join(full, name)), name
+    assert any(name.startswith("events") for name in os.listdir(os.path.join(full, "tensorboard")))
+    report = open(os.path.join(full, "report.md")).read()
+    assert "first evaluation (iteration 0)" in report and "last evaluation (iteration 2)" in report
+    assert Checkpointer(os.path.join(full, "checkpoints")).latest_step() == 2
+
+
+def test_resume_refuses_a_checkpoint_of_another_task_or_network(runs):
+    tmp_path, _, half, _ = runs
+    config = smoke_config(tmp_path, 2)
+    other_task = dataclasses.replace(config, task=dataclasses.replace(config.task, variant="xyz"))
+    with pytest.raises(CheckpointMismatch, match="task.variant: checkpoint 'rotate_z' vs now 'xyz'"):
+        ppo_runner.run(other_task, resume=half)
+    other_network = dataclasses.replace(config, ppo=dataclasses.replace(config.ppo, policy_hidden_sizes=(64,)))
+    with pytest.raises(CheckpointMismatch, match="ppo.policy_hidden_sizes"):
+        ppo_runner.run(other_network, resume=half)
+
+
+def test_an_interrupted_save_leaves_the_last_complete_checkpoint_readable(runs):
+    tmp_path, _, half, _ = runs
+    checkpoints = os.path.join(half, "checkpoints")
+    # what an interrupted orbax save leaves behind: a temporary directory never committed
+    os.makedirs(os.path.join(checkpoints, "2.orbax-checkpoint-tmp-1234", "state"))
+    checkpointer = Checkpointer(checkpoints)
+    assert checkpointer.latest_step() == 1
+    state = final_state(half, smoke_config(tmp_path, 1))
+    assert int(state.iteration[0]) == 1
+
+
+def test_cli_lists_experiments_and_refuses_unknown_names(capsys):
+    assert main(["--list"]) == 0
+    assert "quickstart" in capsys.readouterr().out
+    assert main(["no_such_experiment"]) == 2
+    assert "unknown experiment 'no_such_experiment'; known experiments: quickstart" in capsys.readouterr().err
+    assert main(["quickstart", "--ppo.num_envs", "0"]) == 2
+    assert "num_envs" in capsys.readouterr().err
+    assert main(["quickstart", "--task_name", "hand_cube"]) == 2
+    assert "known tasks: hand_block, hand_egg" in capsys.readouterr().err
+
+
+def test_cli_resume_of_a_missing_run_is_refused(tmp_path, capsys):
+    assert main(["quickstart", "--smoke", "--resume", str(tmp_path / "nowhere")]) == 2
+    assert "no complete checkpoint" in capsys.readouterr().err
+
+
+def test_module_entry_point_runs_quickstart_smoke(tmp_path):
+    result = subprocess.run(
+        [sys.executable, "-m", "experiments.run", "quickstart", "--smoke", "--run.progress", "false", "--run.output_dir", str(tmp_path)],
+        cwd=REPO, capture_output=True, text=True, timeout=900,
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr[-3000:]
+    run_dirs = os.listdir(tmp_path / "quickstart")
+    assert len(run_dirs) == 1 and os.path.exists(tmp_path / "quickstart" / run_dirs[0] / "report.md")
