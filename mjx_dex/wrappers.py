@@ -160,6 +160,8 @@ class EpisodeWrapper(Wrapper):
     Adds ``info["steps"]``, ``info["truncation"]`` (1.0 when the episode ended by
     time-out and not by termination) and running ``metrics["episode/return"]`` and
     ``metrics["episode/length"]`` (the values of the episode so far, this step included).
+    The same running values also appear as Brax's ``info["episode_metrics"]``
+    (``sum_reward``, ``length``) with ``info["episode_done"]``, which Brax's trainers read.
     """
 
     def __init__(self, env: Env, episode_length: int):
@@ -171,9 +173,13 @@ class EpisodeWrapper(Wrapper):
     def reset(self, rng: jax.Array) -> State:
         state = self.env.reset(rng)
         zero = jnp.zeros((), jnp.float32)
-        info = {**state.info, "steps": zero, "truncation": zero}
         metrics = {**state.metrics, "episode/return": zero, "episode/length": zero}
-        return state.replace(info=info, metrics=metrics)
+        return state.replace(info=self._info(state.info, zero, zero, zero, metrics), metrics=metrics)
+
+    @staticmethod
+    def _info(info, steps, truncation, done, metrics):
+        episode_metrics = {"sum_reward": metrics["episode/return"], "length": metrics["episode/length"]}
+        return {**info, "steps": steps, "truncation": truncation, "episode_done": done, "episode_metrics": episode_metrics}
 
     def step(self, state: State, action: jax.Array) -> State:
         next_state = self.env.step(state, action)
@@ -185,17 +191,21 @@ class EpisodeWrapper(Wrapper):
             "episode/return": state.metrics["episode/return"] + next_state.reward,
             "episode/length": steps,
         }
-        info = {**next_state.info, "steps": steps, "truncation": truncation}
+        info = self._info(next_state.info, steps, truncation, done, metrics)
         return next_state.replace(done=done, info=info, metrics=metrics)
 
 
 class AutoReset(Wrapper):
     """Starts a fresh episode (a new ``reset`` with its own key) where ``done``.
 
-    The returned state carries the step's reward, done and metrics, the reset
-    episode's pipeline state, observation and info, and ``info["final_obs"]``, the
-    observation the step reached (equal to ``obs`` where not done).
+    The returned state carries the step's reward, done, metrics and the info that
+    describes the transition (``TRANSITION_INFO``: truncation, Brax's episode
+    bookkeeping), the reset episode's pipeline state, observation and remaining
+    info, and ``info["final_obs"]``, the observation the step reached (equal to
+    ``obs`` where not done).
     """
+
+    TRANSITION_INFO = ("truncation", "episode_done", "episode_metrics")
 
     def reset(self, rng: jax.Array) -> State:
         rng, reset_rng = jax.random.split(rng)
@@ -211,7 +221,8 @@ class AutoReset(Wrapper):
         pipeline_state, obs, info = _select(
             done, (fresh.pipeline_state, fresh.obs, fresh.info), (next_state.pipeline_state, next_state.obs, next_state.info)
         )
-        info = {**info, "autoreset_rng": rng, "final_obs": next_state.obs}
+        transition_info = {k: next_state.info[k] for k in self.TRANSITION_INFO if k in next_state.info}
+        info = {**info, **transition_info, "autoreset_rng": rng, "final_obs": next_state.obs}
         return next_state.replace(pipeline_state=pipeline_state, obs=obs, info=info)
 
 

@@ -43,6 +43,9 @@ def test_auto_reset_starts_a_fresh_episode_and_keeps_the_final_observation():
     goals = np.asarray(states.obs["state"][:, 0, 1])
     assert goals[2] != goals[1] and goals[5] != goals[4] and goals[3] == goals[2]
     np.testing.assert_array_equal(states.info["steps"][:, 0], [1, 2, 0, 1, 2, 0, 1])
+    # the transition's own bookkeeping survives the reset: a time-out is marked as truncation
+    np.testing.assert_array_equal(states.info["truncation"][:, 0], [0, 0, 1, 0, 0, 1, 0])
+    np.testing.assert_array_equal(states.info["episode_metrics"]["length"][:, 0], [1, 2, 3, 1, 2, 3, 1])
 
 
 def test_divergence_guard_resets_only_the_diverged_env_and_counts_it():
