@@ -1,0 +1,145 @@
+"""Throughput of hand_block: bare mjx.step vs the wrapped task, and PPO training steps/s.
+
+    python benchmarks/hand_throughput.py --num-envs 4096 --ppo-envs 4096,8192 --out results.json
+
+Measures, after warm-up, with ``jax.block_until_ready`` and the median of repeats:
+
+1. bare physics: ``vmap(mjx.step)`` of the task's model, ``n_substeps`` physics steps
+   per control step, inside a ``lax.scan`` of ``--scan-steps`` control steps;
+2. the wrapped task: the full training stack (``wrap_for_training``: divergence
+   guard, episode, auto-reset, vmap) with random actions, the same scan;
+3. PPO: seconds per jitted training iteration at each ``--ppo-envs`` count, reported
+   as env steps/s, and the wall time from building the trainer to the end of the
+   first training iteration (compilation included).
+"""
+
+import argparse
+import json
+import statistics
+import time
+
+import jax
+import jax.numpy as jnp
+from mujoco import mjx
+
+from mjx_dex import tasks
+from mjx_dex.agents.ppo import PPO, PPOConfig, make_envs
+from mjx_dex.wrappers import wrap_for_training
+
+
+def time_call(fn, *args, repeats: int) -> float:
+    """Median wall seconds of ``fn(*args)`` after one warm-up call."""
+    jax.block_until_ready(fn(*args))
+    samples = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        jax.block_until_ready(fn(*args))
+        samples.append(time.perf_counter() - start)
+    return statistics.median(samples)
+
+
+def bare_physics_rate(task, num_envs: int, scan_steps: int, repeats: int) -> float:
+    state = jax.jit(jax.vmap(task.reset))(jax.random.split(jax.random.PRNGKey(0), num_envs))
+    data = state.pipeline_state
+    n_substeps = task.config.n_substeps
+
+    @jax.jit
+    def run(data):
+        def control_step(data, _):
+            data = jax.lax.fori_loop(0, n_substeps, lambda _, d: jax.vmap(mjx.step, in_axes=(None, 0))(task.mjx_model, d), data)
+            return data, None
+
+        return jax.lax.scan(control_step, data, None, length=scan_steps)[0]
+
+    return num_envs * scan_steps / time_call(run, data, repeats=repeats)
+
+
+def wrapped_task_rate(task, num_envs: int, scan_steps: int, repeats: int) -> float:
+    env = wrap_for_training(task, task.config.episode_length)
+    state = jax.jit(env.reset)(jax.random.split(jax.random.PRNGKey(0), num_envs))
+
+    @jax.jit
+    def run(state, rng):
+        def control_step(carry, _):
+            state, rng = carry
+            rng, action_rng = jax.random.split(rng)
+            action = jax.random.uniform(action_rng, (num_envs, env.action_size), minval=-1.0, maxval=1.0)
+            return (env.step(state, action), rng), None
+
+        return jax.lax.scan(control_step, (state, rng), None, length=scan_steps)[0]
+
+    return num_envs * scan_steps / time_call(run, state, jax.random.PRNGKey(1), repeats=repeats)
+
+
+def ppo_rate(task, num_envs: int, unroll_length: int, iterations: int) -> dict:
+    config = PPOConfig(num_envs=num_envs, unroll_length=unroll_length, num_minibatches=8, num_epochs=4)
+    start = time.perf_counter()
+    train_env, eval_env = make_envs(task, config, task.config.episode_length)
+    agent = PPO(config, train_env, eval_env, task.config.episode_length)
+    state = jax.jit(agent.init)(jax.random.PRNGKey(0))
+    iteration = jax.jit(agent.iteration)
+    state, metrics = iteration(state)
+    jax.block_until_ready(metrics)
+    seconds_to_first_iteration = time.perf_counter() - start
+    state, metrics = iteration(state)  # a state returned by iteration, as in steady state
+    jax.block_until_ready(metrics)
+    start = time.perf_counter()
+    for _ in range(iterations):
+        state, metrics = iteration(state)
+    jax.block_until_ready(metrics)
+    seconds_per_iteration = (time.perf_counter() - start) / iterations
+    return {
+        "num_envs": num_envs,
+        "unroll_length": unroll_length,
+        "env_steps_per_second": config.env_steps_per_iteration / seconds_per_iteration,
+        "seconds_per_iteration": seconds_per_iteration,
+        "seconds_to_first_iteration": seconds_to_first_iteration,
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--task", default="hand_block")
+    parser.add_argument("--num-envs", type=int, default=4096)
+    parser.add_argument("--scan-steps", type=int, default=20)
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--ppo-envs", default="4096,8192")
+    parser.add_argument("--unroll-length", type=int, default=16)
+    parser.add_argument("--ppo-iterations", type=int, default=5)
+    parser.add_argument("--out", default=None, help="write the results as JSON here")
+    args = parser.parse_args()
+
+    task = tasks.make(args.task)
+    results = {"device": str(jax.devices()[0].device_kind), "jax": jax.__version__, "task": args.task}
+    results["bare_mjx_step_env_steps_per_second"] = bare_physics_rate(task, args.num_envs, args.scan_steps, args.repeats)
+    results["wrapped_task_env_steps_per_second"] = wrapped_task_rate(task, args.num_envs, args.scan_steps, args.repeats)
+    results["wrapper_overhead"] = (
+        results["bare_mjx_step_env_steps_per_second"] / results["wrapped_task_env_steps_per_second"] - 1.0
+    )
+    results["num_envs_env_step"] = args.num_envs
+    print(json.dumps(results, indent=2), flush=True)
+    results["ppo"] = []
+    for num_envs in [int(n) for n in args.ppo_envs.split(",") if n]:
+        results["ppo"].append(ppo_rate(task, num_envs, args.unroll_length, args.ppo_iterations))
+        print(json.dumps(results["ppo"][-1]), flush=True)
+
+    lines = [
+        f"device: {results['device']}, jax {results['jax']}, task {args.task}",
+        f"| measure | envs | env steps/s |",
+        "| --- | --- | --- |",
+        f"| bare mjx.step ({task.config.n_substeps} substeps) | {args.num_envs} | {results['bare_mjx_step_env_steps_per_second']:.0f} |",
+        f"| wrapped task (training stack) | {args.num_envs} | {results['wrapped_task_env_steps_per_second']:.0f} |",
+    ]
+    for row in results["ppo"]:
+        lines.append(
+            f"| PPO training (unroll {row['unroll_length']}; first iteration after {row['seconds_to_first_iteration']:.1f} s) "
+            f"| {row['num_envs']} | {row['env_steps_per_second']:.0f} |"
+        )
+    print("\n".join(lines))
+    if args.out:
+        with open(args.out, "w") as f:
+            json.dump(results, f, indent=2)
+
+
+if __name__ == "__main__":
+    main()
