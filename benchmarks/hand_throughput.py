@@ -103,14 +103,15 @@ def main() -> None:
     parser.add_argument("--num-envs", type=int, default=4096)
     parser.add_argument("--scan-steps", type=int, default=20)
     parser.add_argument("--repeats", type=int, default=5)
-    parser.add_argument("--ppo-envs", default="4096,8192")
+    parser.add_argument("--ppo-envs", default="4096,8192", help="comma-separated; empty to skip PPO")
     parser.add_argument("--unroll-length", type=int, default=16)
     parser.add_argument("--ppo-iterations", type=int, default=5)
+    parser.add_argument("--jacobian", default="sparse", choices=["sparse", "dense"])
     parser.add_argument("--out", default=None, help="write the results as JSON here")
     args = parser.parse_args()
 
-    task = tasks.make(args.task)
-    results = {"device": str(jax.devices()[0].device_kind), "jax": jax.__version__, "task": args.task}
+    task = tasks.make(args.task, jacobian=args.jacobian)
+    results = {"device": str(jax.devices()[0].device_kind), "jax": jax.__version__, "task": args.task, "jacobian": args.jacobian}
     results["bare_mjx_step_env_steps_per_second"] = bare_physics_rate(task, args.num_envs, args.scan_steps, args.repeats)
     results["wrapped_task_env_steps_per_second"] = wrapped_task_rate(task, args.num_envs, args.scan_steps, args.repeats)
     results["wrapper_overhead"] = (
@@ -124,7 +125,7 @@ def main() -> None:
         print(json.dumps(results["ppo"][-1]), flush=True)
 
     lines = [
-        f"device: {results['device']}, jax {results['jax']}, task {args.task}",
+        f"device: {results['device']}, jax {results['jax']}, task {args.task}, jacobian {args.jacobian}",
         f"| measure | envs | env steps/s |",
         "| --- | --- | --- |",
         f"| bare mjx.step ({task.config.n_substeps} substeps) | {args.num_envs} | {results['bare_mjx_step_env_steps_per_second']:.0f} |",

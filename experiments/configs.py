@@ -48,15 +48,21 @@ class PPOExperiment:
 
 
 def quickstart() -> PPOExperiment:
-    """A small PPO run on hand_block (rotate_z) that finishes on a laptop CPU in minutes."""
+    """A small PPO run on hand_block (rotate_z) that finishes on a laptop CPU in minutes.
+
+    About 100k environment steps: too few to learn reorientation itself (that takes
+    millions), so the posture term of seed 000 eq. (2) is weighted up (hand_weight 1.0
+    instead of 0.05): the policy learns to hold the block in a precision grasp, which
+    the evaluation return shows within the budget.
+    """
     return PPOExperiment(
         name="quickstart",
         task_name="hand_block",
-        task=default_config("hand_block", variant="rotate_z"),
+        task=default_config("hand_block", variant="rotate_z", hand_weight=1.0),
         ppo=PPOConfig(
             num_envs=64,
             unroll_length=10,
-            num_iterations=60,
+            num_iterations=150,
             num_minibatches=4,
             num_epochs=4,
             learning_rate=1e-3,
@@ -65,7 +71,7 @@ def quickstart() -> PPOExperiment:
             value_hidden_sizes=(128, 128),
             num_eval_envs=32,
         ),
-        run=RunConfig(eval_every=15, checkpoint_every=30),
+        run=RunConfig(eval_every=25, checkpoint_every=50),
     )
 
 

@@ -183,12 +183,15 @@ class EpisodeWrapper(Wrapper):
 
     def step(self, state: State, action: jax.Array) -> State:
         next_state = self.env.step(state, action)
-        steps = state.info["steps"] + 1.0
+        # Running values restart after an episode end, whether or not an auto-reset
+        # wrapper replaced the state in between (Brax's convention).
+        new_episode = state.info["episode_done"]
+        steps = state.info["steps"] * (1.0 - new_episode) + 1.0
         truncation = ((steps >= self.episode_length) & (next_state.done == 0.0)).astype(jnp.float32)
         done = jnp.maximum(next_state.done, truncation)
         metrics = {
             **next_state.metrics,
-            "episode/return": state.metrics["episode/return"] + next_state.reward,
+            "episode/return": state.metrics["episode/return"] * (1.0 - new_episode) + next_state.reward,
             "episode/length": steps,
         }
         info = self._info(next_state.info, steps, truncation, done, metrics)

@@ -81,6 +81,9 @@ class HandManipulateConfig:
     """Control period (25 Hz)."""
     sim_dt_s: float = 0.01
     """Physics timestep; ctrl_dt_s must be a whole multiple of it."""
+    jacobian: Literal["sparse", "dense"] = "sparse"
+    """MJX constraint jacobian. Sparse avoids a second batched LAPACK Cholesky per step,
+    which deadlocks jaxlib 0.10.2 on CPU (see assets/hand_block.xml); dense may be faster on GPU."""
     episode_length: int = 100
     """Control steps per episode before truncation (used by the episode wrapper)."""
     rotation_threshold_rad: float = 0.1
@@ -108,6 +111,7 @@ class HandManipulateConfig:
         check(self.object in ("block", "egg"), "object", f"{self.object!r} is not one of ['block', 'egg']")
         variants = ("rotate_z", "rotate_parallel", "xyz", "full")
         check(self.variant in variants, "variant", f"{self.variant!r} is not one of {list(variants)}")
+        check(self.jacobian in ("sparse", "dense"), "jacobian", f"{self.jacobian!r} is not one of ['sparse', 'dense']")
         for name in ("ctrl_dt_s", "sim_dt_s", "rotation_threshold_rad", "position_threshold_m", "drop_height_m"):
             check(getattr(self, name) > 0, name, f"must be > 0, got {getattr(self, name)}")
         substeps = self.ctrl_dt_s / self.sim_dt_s
@@ -137,6 +141,9 @@ class HandManipulate(MjxTask):
         with resources.as_file(xml) as path:
             mj_model = mujoco.MjModel.from_xml_path(str(path))
         mj_model.opt.timestep = config.sim_dt_s
+        mj_model.opt.jacobian = {"sparse": mujoco.mjtJacobian.mjJAC_SPARSE, "dense": mujoco.mjtJacobian.mjJAC_DENSE}[
+            config.jacobian
+        ]
         self._load_model(mj_model)
 
         joint_ids = [self.name_to_id(mujoco.mjtObj.mjOBJ_JOINT, name) for name in HAND_JOINTS]
