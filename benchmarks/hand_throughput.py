@@ -19,7 +19,6 @@ import statistics
 import time
 
 import jax
-import jax.numpy as jnp
 from mujoco import mjx
 
 from mjx_dex import tasks
@@ -126,7 +125,7 @@ def main() -> None:
 
     lines = [
         f"device: {results['device']}, jax {results['jax']}, task {args.task}, jacobian {args.jacobian}",
-        f"| measure | envs | env steps/s |",
+        "| measure | envs | env steps/s |",
         "| --- | --- | --- |",
         f"| bare mjx.step ({task.config.n_substeps} substeps) | {args.num_envs} | {results['bare_mjx_step_env_steps_per_second']:.0f} |",
         f"| wrapped task (training stack) | {args.num_envs} | {results['wrapped_task_env_steps_per_second']:.0f} |",

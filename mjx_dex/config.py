@@ -1,4 +1,4 @@
-"""Typed dataclass configs: validation with field names, command-line overrides, JSON.
+"""Typed dataclass configs: validation with field names, command-line overrides, dicts.
 
 Every config is a frozen dataclass whose ``__post_init__`` calls ``check``; nested
 configs are fields holding other dataclasses. ``apply_overrides(config,
@@ -6,7 +6,6 @@ configs are fields holding other dataclasses. ``apply_overrides(config,
 """
 
 import dataclasses
-import json
 import types
 import typing
 from typing import Any, Iterable, Mapping
@@ -116,24 +115,3 @@ def parse_cli_overrides(arguments: Iterable[str]) -> dict[str, str]:
 
 def to_dict(config: Any) -> dict[str, Any]:
     return dataclasses.asdict(config)
-
-
-def to_json(config: Any) -> str:
-    return json.dumps(to_dict(config), indent=2, sort_keys=True)
-
-
-def from_dict(config_type: type, values: Mapping[str, Any]) -> Any:
-    """Rebuilds a (nested) config from ``to_dict`` output; lists become tuples."""
-    hints = typing.get_type_hints(config_type)
-    kwargs = {}
-    for f in dataclasses.fields(config_type):
-        if f.name not in values:
-            continue
-        value = values[f.name]
-        annotation = hints[f.name]
-        if dataclasses.is_dataclass(annotation) and isinstance(value, Mapping):
-            value = from_dict(annotation, value)
-        elif isinstance(value, list):
-            value = tuple(tuple(v) if isinstance(v, list) else v for v in value)
-        kwargs[f.name] = value
-    return config_type(**kwargs)

@@ -18,21 +18,14 @@ Conventions every task follows:
 """
 
 import dataclasses
-from typing import Any
 
 import jax
-import jax.numpy as jnp
 import mujoco
 import numpy as np
 from brax.envs.base import Env, State
 from mujoco import mjx
 
-__all__ = ["State", "MjxTask", "check_action_shape", "strong_float32"]
-
-
-def strong_float32(x: Any) -> jax.Array:
-    """float32 array without weak type (a Python float would be weakly typed)."""
-    return jnp.asarray(x, dtype=jnp.float32)
+__all__ = ["State", "MjxTask", "check_action_shape"]
 
 
 def check_action_shape(action: jax.Array, action_size: int, task_name: str) -> None:

@@ -38,7 +38,6 @@ from typing import Literal
 import jax
 import jax.numpy as jnp
 import mujoco
-import numpy as np
 from mujoco import mjx
 
 from mjx_dex import math as qmath

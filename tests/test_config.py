@@ -1,11 +1,9 @@
 """Config validation and command-line overrides: bad input names the field."""
 
-import dataclasses
-
 import pytest
 
 from mjx_dex.agents.ppo import PPOConfig
-from mjx_dex.config import ConfigError, apply_overrides, from_dict, parse_cli_overrides, to_dict
+from mjx_dex.config import ConfigError, apply_overrides, parse_cli_overrides
 from mjx_dex.experiments.configs import get_experiment
 from mjx_dex.tasks import HandManipulateConfig
 
@@ -79,9 +77,3 @@ def test_cli_parser_refuses_dangling_flags():
         parse_cli_overrides(["--ppo.num_envs"])
     with pytest.raises(ConfigError, match="expected --section.field"):
         parse_cli_overrides(["ppo.num_envs", "3"])
-
-
-def test_config_round_trips_through_dict():
-    config = PPOConfig(policy_hidden_sizes=(8, 8), value_heads=("a", "b"), head_coefficients=(1.0, 0.5))
-    assert from_dict(PPOConfig, to_dict(config)) == config
-    assert dataclasses.asdict(from_dict(PPOConfig, to_dict(config))) == to_dict(config)

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from mjx_dex.checkpoint import Checkpointer, CheckpointMismatch
-from mjx_dex.experiments import configs, ppo_runner
+from mjx_dex.experiments import ppo_runner
 from mjx_dex.experiments.run import main, resolve_config
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
