@@ -22,7 +22,7 @@ import jax
 from mujoco import mjx
 
 from mjx_dex import tasks
-from mjx_dex.agents.ppo import PPO, PPOConfig, make_envs
+from mjx_dex.agents.ppo import PPO, PPOConfig, agent_variant, make_envs
 from mjx_dex.wrappers import wrap_for_training
 
 
@@ -70,8 +70,9 @@ def wrapped_task_rate(task, num_envs: int, scan_steps: int, repeats: int) -> flo
     return num_envs * scan_steps / time_call(run, state, jax.random.PRNGKey(1), repeats=repeats)
 
 
-def ppo_rate(task, num_envs: int, unroll_length: int, iterations: int) -> dict:
+def ppo_rate(task, num_envs: int, unroll_length: int, iterations: int, agent_name: str = "ppo") -> dict:
     config = PPOConfig(num_envs=num_envs, unroll_length=unroll_length, num_minibatches=8, num_epochs=4)
+    config = agent_variant(config, agent_name, (1.0, 0.05, 0.1))
     start = time.perf_counter()
     train_env, eval_env = make_envs(task, config, task.config.episode_length)
     agent = PPO(config, train_env, eval_env, task.config.episode_length)
@@ -88,6 +89,7 @@ def ppo_rate(task, num_envs: int, unroll_length: int, iterations: int) -> dict:
     jax.block_until_ready(metrics)
     seconds_per_iteration = (time.perf_counter() - start) / iterations
     return {
+        "agent": agent_name,
         "num_envs": num_envs,
         "unroll_length": unroll_length,
         "env_steps_per_second": config.env_steps_per_iteration / seconds_per_iteration,
@@ -106,35 +108,36 @@ def main() -> None:
     parser.add_argument("--unroll-length", type=int, default=16)
     parser.add_argument("--ppo-iterations", type=int, default=5)
     parser.add_argument("--jacobian", default="sparse", choices=["sparse", "dense"])
+    parser.add_argument("--agents", default="ppo", help="comma-separated agent variants to train (ppo, single_composite, multi_critic)")
+    parser.add_argument("--skip-env", action="store_true", help="skip the env-step measurements")
     parser.add_argument("--out", default=None, help="write the results as JSON here")
     args = parser.parse_args()
 
     task = tasks.make(args.task, jacobian=args.jacobian)
     results = {"device": str(jax.devices()[0].device_kind), "jax": jax.__version__, "task": args.task, "jacobian": args.jacobian}
-    results["bare_mjx_step_env_steps_per_second"] = bare_physics_rate(task, args.num_envs, args.scan_steps, args.repeats)
-    results["wrapped_task_env_steps_per_second"] = wrapped_task_rate(task, args.num_envs, args.scan_steps, args.repeats)
-    results["wrapper_overhead"] = (
-        results["bare_mjx_step_env_steps_per_second"] / results["wrapped_task_env_steps_per_second"] - 1.0
-    )
-    results["num_envs_env_step"] = args.num_envs
-    print(json.dumps(results, indent=2), flush=True)
-    results["ppo"] = []
-    for num_envs in [int(n) for n in args.ppo_envs.split(",") if n]:
-        results["ppo"].append(ppo_rate(task, num_envs, args.unroll_length, args.ppo_iterations))
-        print(json.dumps(results["ppo"][-1]), flush=True)
-
     lines = [
         f"device: {results['device']}, jax {results['jax']}, task {args.task}, jacobian {args.jacobian}",
         "| measure | envs | env steps/s |",
         "| --- | --- | --- |",
-        f"| bare mjx.step ({task.config.n_substeps} substeps) | {args.num_envs} | {results['bare_mjx_step_env_steps_per_second']:.0f} |",
-        f"| wrapped task (training stack) | {args.num_envs} | {results['wrapped_task_env_steps_per_second']:.0f} |",
     ]
-    for row in results["ppo"]:
-        lines.append(
-            f"| PPO training (unroll {row['unroll_length']}; first iteration after {row['seconds_to_first_iteration']:.1f} s) "
-            f"| {row['num_envs']} | {row['env_steps_per_second']:.0f} |"
-        )
+    if not args.skip_env:
+        bare = bare_physics_rate(task, args.num_envs, args.scan_steps, args.repeats)
+        wrapped = wrapped_task_rate(task, args.num_envs, args.scan_steps, args.repeats)
+        results.update(bare_mjx_step_env_steps_per_second=bare, wrapped_task_env_steps_per_second=wrapped)
+        results.update(wrapper_overhead=bare / wrapped - 1.0, num_envs_env_step=args.num_envs)
+        print(json.dumps(results, indent=2), flush=True)
+        lines.append(f"| bare mjx.step ({task.config.n_substeps} substeps) | {args.num_envs} | {bare:.0f} |")
+        lines.append(f"| wrapped task (training stack) | {args.num_envs} | {wrapped:.0f} |")
+    results["ppo"] = []
+    for agent in args.agents.split(","):
+        for num_envs in [int(n) for n in args.ppo_envs.split(",") if n]:
+            row = ppo_rate(task, num_envs, args.unroll_length, args.ppo_iterations, agent)
+            results["ppo"].append(row)
+            print(json.dumps(row), flush=True)
+            lines.append(
+                f"| {agent} training (unroll {row['unroll_length']}; first iteration after "
+                f"{row['seconds_to_first_iteration']:.1f} s) | {num_envs} | {row['env_steps_per_second']:.0f} |"
+            )
     print("\n".join(lines))
     if args.out:
         with open(args.out, "w") as f:

@@ -26,11 +26,14 @@ class RunConfig:
     output_dir: str = "runs"
     progress: bool = True
     """Show a progress bar."""
+    stop_after_s: float = 0.0
+    """If > 0: checkpoint and stop once this many seconds have passed (continue with --resume)."""
 
     def __post_init__(self):
         check(self.num_seeds >= 1, "num_seeds", f"must be >= 1, got {self.num_seeds}")
         check(self.eval_every >= 1, "eval_every", f"must be >= 1, got {self.eval_every}")
         check(self.checkpoint_every >= 1, "checkpoint_every", f"must be >= 1, got {self.checkpoint_every}")
+        check(self.stop_after_s >= 0, "stop_after_s", f"must be >= 0, got {self.stop_after_s}")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -75,11 +78,24 @@ def quickstart() -> PPOExperiment:
     )
 
 
-def smoke(config: PPOExperiment) -> PPOExperiment:
+def marl_vs_single():
+    """Seed 000: multi-critic (ext, hand, unc) vs single critic on the composite vs plain PPO, hand_block and hand_egg."""
+    from mjx_dex.experiments.comparison import ComparisonExperiment
+
+    return ComparisonExperiment(
+        name="marl_vs_single",
+        tasks=("hand_block", "hand_egg"),
+        agents=("multi_critic", "single_composite", "ppo"),
+        ppo=PPOConfig(num_envs=1024, unroll_length=16, num_iterations=100, num_minibatches=8, num_epochs=4, num_eval_envs=64),
+        run=RunConfig(num_seeds=3, eval_every=20, checkpoint_every=20),
+    )
+
+
+def smoke(config):
     """The same experiment at a size that runs in seconds (tests, CI)."""
     return dataclasses.replace(
         config,
-        task=dataclasses.replace(config.task, episode_length=10),
+        **({"task": dataclasses.replace(config.task, episode_length=10)} if hasattr(config, "task") else {"episode_length": 10}),
         ppo=dataclasses.replace(
             config.ppo,
             num_envs=8,
@@ -89,13 +105,14 @@ def smoke(config: PPOExperiment) -> PPOExperiment:
             num_epochs=1,
             policy_hidden_sizes=(32,),
             value_hidden_sizes=(32,),
+            dynamics_hidden_sizes=(32,),
             num_eval_envs=4,
         ),
-        run=dataclasses.replace(config.run, eval_every=1, checkpoint_every=1, num_seeds=1),
+        run=dataclasses.replace(config.run, eval_every=1, checkpoint_every=1, num_seeds=2 if hasattr(config, "agents") else 1),
     )
 
 
-EXPERIMENTS: dict[str, Callable[[], Any]] = {"quickstart": quickstart}
+EXPERIMENTS: dict[str, Callable[[], Any]] = {"quickstart": quickstart, "marl_vs_single": marl_vs_single}
 
 
 def get_experiment(name: str) -> Any:

@@ -25,7 +25,10 @@ from mjx_dex.config import to_dict
 from mjx_dex.experiments import report
 
 # Config fields that may change when resuming (how long and how the run is recorded).
-RESUMABLE_FIELDS = {"ppo": ("num_iterations",), "run": ("eval_every", "checkpoint_every", "output_dir", "progress")}
+RESUMABLE_FIELDS = {
+    "ppo": ("num_iterations",),
+    "run": ("eval_every", "checkpoint_every", "output_dir", "progress", "stop_after_s"),
+}
 
 
 def build_agent(config) -> PPO:
@@ -93,8 +96,19 @@ def _per_seed_rows(iteration: int, env_steps: int, metrics: dict) -> list[dict]:
     ]
 
 
-def run(config, resume: str | None = None) -> str:
-    """Trains (or resumes) ``config``; returns the run directory."""
+def is_complete(run_dir: str, config) -> bool:
+    """Whether ``run_dir`` holds a checkpoint at the config's final iteration."""
+    checkpoints = os.path.join(run_dir, "checkpoints")
+    return os.path.isdir(checkpoints) and Checkpointer(checkpoints).latest_step() == config.ppo.num_iterations
+
+
+def run(config, resume: str | None = None, run_dir: str | None = None) -> str:
+    """Trains (or resumes) ``config``; returns the run directory.
+
+    ``run_dir`` names the directory of a new run (default: output_dir/name/TIMESTAMP).
+    With ``run.stop_after_s`` the run checkpoints and returns early; ``is_complete``
+    tells whether it reached its last iteration.
+    """
     config_dict = to_dict(config)
     if resume:
         run_dir = os.path.abspath(resume.rstrip("/"))
@@ -105,7 +119,7 @@ def run(config, resume: str | None = None) -> str:
         check_compatible(_comparable(saved), _comparable(config_dict), ["name", "task_name", "task", "ppo", "run"])
     else:
         stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S-%f")
-        run_dir = os.path.abspath(os.path.join(config.run.output_dir, config.name, stamp))
+        run_dir = os.path.abspath(run_dir or os.path.join(config.run.output_dir, config.name, stamp))
         os.makedirs(run_dir)
         checkpointer = Checkpointer(os.path.join(run_dir, "checkpoints"))
     with open(os.path.join(run_dir, "config.json"), "w") as f:
@@ -140,7 +154,7 @@ def run(config, resume: str | None = None) -> str:
         evaluate(0)
     total = config.ppo.num_iterations
     bar = tqdm(total=total, initial=first_iteration, disable=not config.run.progress, unit="it", dynamic_ncols=True)
-    last_time, timing = None, {}
+    last_time, timing, postfix = None, {}, {}
     for iteration in range(first_iteration + 1, total + 1):
         train_state, metrics = trainer.iteration(train_state)
         means = log("train.csv", iteration, metrics)
@@ -150,22 +164,25 @@ def run(config, resume: str | None = None) -> str:
         else:
             timing["env_steps_per_second"] = steps_per_iteration / (now - last_time)
         last_time = now
-        postfix = {
-            "steps/s": f"{timing.get('env_steps_per_second', 0.0):.0f}",
-            "return": f"{means['episode_end/episode/return']:.2f}",
-        }
-        if "episode_end/success" in means:
-            postfix["success"] = f"{means['episode_end/success']:.2f}"
+        postfix["steps/s"] = f"{timing.get('env_steps_per_second', 0.0):.0f}"
+        if means["train/episodes"] > 0:  # keep the last finished episodes' values otherwise
+            postfix["return"] = f"{means['episode_end/episode/return']:.2f}"
+            if "episode_end/success" in means:
+                postfix["success"] = f"{means['episode_end/success']:.2f}"
         bar.set_postfix(postfix)
         bar.update(1)
         if iteration % config.run.eval_every == 0 or iteration == total:
             evaluate(iteration)
-        if iteration % config.run.checkpoint_every == 0 or iteration == total:
+        out_of_time = config.run.stop_after_s > 0 and now - start > config.run.stop_after_s
+        if iteration % config.run.checkpoint_every == 0 or iteration == total or out_of_time:
             checkpointer.save(iteration, train_state, config_dict)
+        if out_of_time:
+            break
     bar.close()
     writer.close()
     checkpointer.close()
-    with open(os.path.join(run_dir, "timing.json"), "w") as f:
-        json.dump(timing, f, indent=2)
+    if timing:
+        with open(os.path.join(run_dir, "timing.json"), "w") as f:
+            json.dump(timing, f, indent=2)
     report.write_report(run_dir, config_dict)
     return run_dir

@@ -19,6 +19,8 @@ from scipy import stats  # noqa: E402
 # Metrics shown in the report, when the task logs them.
 REPORTED_METRICS = (
     "eval/episode/return",
+    "eval/episode/return/ext",
+    "eval/episode/return/hand",
     "eval/success",
     "eval/consecutive_successes",
     "eval/orientation_error_rad",
@@ -58,7 +60,7 @@ def by_iteration(rows: list[dict], metric: str) -> tuple[np.ndarray, np.ndarray,
     )
 
 
-def _format(mean: float, ci: float) -> str:
+def format_mean_ci(mean: float, ci: float) -> str:
     return f"{mean:.3f} ± {ci:.3f}" if np.isfinite(ci) else f"{mean:.3f} (n/a)"
 
 
@@ -72,6 +74,25 @@ def plot_curves(eval_rows: list[dict], metrics: list[str], path: str, title: str
         axis.set_xlabel("environment steps")
         axis.set_title(metric.removeprefix("eval/"))
         axis.grid(alpha=0.3)
+    figure.suptitle(title)
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+
+
+def plot_comparison(curves: dict[str, list[dict]], metrics: list[str], path: str, title: str) -> None:
+    """One panel per metric, one line (mean, 95% CI band) per agent."""
+    figure, axes = plt.subplots(1, len(metrics), figsize=(4.8 * len(metrics), 3.6), squeeze=False)
+    for axis, metric in zip(axes[0], metrics):
+        for agent, rows in curves.items():
+            steps, mean, ci = by_iteration(rows, metric)
+            axis.plot(steps, mean, label=agent)
+            if np.all(np.isfinite(ci)):
+                axis.fill_between(steps, mean - ci, mean + ci, alpha=0.2)
+        axis.set_xlabel("environment steps per seed")
+        axis.set_title(metric.removeprefix("eval/"))
+        axis.grid(alpha=0.3)
+    axes[0][0].legend()
     figure.suptitle(title)
     figure.tight_layout()
     figure.savefig(path, dpi=110)
@@ -100,13 +121,13 @@ def write_report(run_dir: str, config: dict) -> str:
     ]
     for metric in metrics:
         _, mean, ci = by_iteration(eval_rows, metric)
-        lines.append(f"| {metric.removeprefix('eval/')} | {_format(mean[0], ci[0])} | {_format(mean[-1], ci[-1])} |")
+        lines.append(f"| {metric.removeprefix('eval/')} | {format_mean_ci(mean[0], ci[0])} | {format_mean_ci(mean[-1], ci[-1])} |")
     lines += ["", "## Evaluations", "", "| iteration | env steps | " + " | ".join(m.removeprefix("eval/") for m in metrics) + " |"]
     lines.append("| --- | --- |" + " --- |" * len(metrics))
     columns = {m: by_iteration(eval_rows, m) for m in metrics}
     for index, iteration in enumerate(iterations):
         steps = columns[metrics[0]][0][index]
-        cells = [_format(columns[m][1][index], columns[m][2][index]) for m in metrics]
+        cells = [format_mean_ci(columns[m][1][index], columns[m][2][index]) for m in metrics]
         lines.append(f"| {int(iteration)} | {int(steps)} | " + " | ".join(cells) + " |")
     timing_path = os.path.join(run_dir, "timing.json")
     if os.path.exists(timing_path):

@@ -14,7 +14,7 @@ import jax
 
 from mjx_dex.checkpoint import CheckpointMismatch
 from mjx_dex.config import ConfigError, apply_overrides, field_names, parse_cli_overrides
-from mjx_dex.experiments import configs, ppo_runner
+from mjx_dex.experiments import comparison, configs, ppo_runner
 from mjx_dex.tasks import default_config
 
 
@@ -30,7 +30,7 @@ def resolve_config(name: str, overrides: dict[str, str], smoke: bool = False):
     """The experiment's config with the command-line overrides applied (and validated)."""
     config = configs.get_experiment(name)
     overrides = dict(overrides)
-    if "task_name" in overrides:
+    if "task_name" in overrides and isinstance(config, configs.PPOExperiment):
         task_name = overrides.pop("task_name")
         config = dataclasses.replace(config, task_name=task_name, task=default_config(task_name))
     if smoke:
@@ -61,8 +61,9 @@ def main(argv: list[str] | None = None) -> int:
         print("\n".join(field_names(config)))
         return 0
     enable_compilation_cache()
+    runner = comparison.run if isinstance(config, comparison.ComparisonExperiment) else ppo_runner.run
     try:
-        run_dir = ppo_runner.run(config, resume=args.resume)
+        run_dir = runner(config, resume=args.resume)
     except (CheckpointMismatch, FileNotFoundError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2

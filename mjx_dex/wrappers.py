@@ -158,8 +158,10 @@ class EpisodeWrapper(Wrapper):
     """Ends episodes after ``episode_length`` steps, marking them as truncated.
 
     Adds ``info["steps"]``, ``info["truncation"]`` (1.0 when the episode ended by
-    time-out and not by termination) and running ``metrics["episode/return"]`` and
-    ``metrics["episode/length"]`` (the values of the episode so far, this step included).
+    time-out and not by termination) and running ``metrics["episode/return"]``,
+    ``metrics["episode/return/NAME"]`` for each reward component in
+    ``info["rewards"]``, and ``metrics["episode/length"]`` (the values of the episode
+    so far, this step included).
     The same running values also appear as Brax's ``info["episode_metrics"]``
     (``sum_reward``, ``length``) with ``info["episode_done"]``, which Brax's trainers read.
     """
@@ -173,7 +175,8 @@ class EpisodeWrapper(Wrapper):
     def reset(self, rng: jax.Array) -> State:
         state = self.env.reset(rng)
         zero = jnp.zeros((), jnp.float32)
-        metrics = {**state.metrics, "episode/return": zero, "episode/length": zero}
+        component_returns = {f"episode/return/{k}": zero for k in state.info.get("rewards", {})}
+        metrics = {**state.metrics, "episode/return": zero, **component_returns, "episode/length": zero}
         return state.replace(info=self._info(state.info, zero, zero, zero, metrics), metrics=metrics)
 
     @staticmethod
@@ -189,9 +192,11 @@ class EpisodeWrapper(Wrapper):
         steps = state.info["steps"] * (1.0 - new_episode) + 1.0
         truncation = ((steps >= self.episode_length) & (next_state.done == 0.0)).astype(jnp.float32)
         done = jnp.maximum(next_state.done, truncation)
+        running = lambda name, value: state.metrics[name] * (1.0 - new_episode) + value
         metrics = {
             **next_state.metrics,
-            "episode/return": state.metrics["episode/return"] * (1.0 - new_episode) + next_state.reward,
+            "episode/return": running("episode/return", next_state.reward),
+            **{f"episode/return/{k}": running(f"episode/return/{k}", v) for k, v in next_state.info.get("rewards", {}).items()},
             "episode/length": steps,
         }
         info = self._info(next_state.info, steps, truncation, done, metrics)

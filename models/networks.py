@@ -57,3 +57,34 @@ class ValueHeads(nn.Module):
     @nn.compact
     def __call__(self, obs: jax.Array) -> jax.Array:
         return MLP(self.hidden_sizes, len(self.head_names), self.activation)(obs)
+
+
+class SeparateValueHeads(nn.Module):
+    """One value per named head, each on its own torso: output (..., len(head_names))."""
+
+    hidden_sizes: Sequence[int]
+    head_names: Sequence[str]
+    activation: str = "swish"
+
+    @nn.compact
+    def __call__(self, obs: jax.Array) -> jax.Array:
+        return jnp.concatenate(
+            [MLP(self.hidden_sizes, 1, self.activation, name=f"head_{name}")(obs) for name in self.head_names], axis=-1
+        )
+
+
+class GaussianDynamics(nn.Module):
+    """f(s, a): a diagonal Gaussian over the next-state change (seed 000 eqs. 3-4).
+
+    Returns the mean and log standard deviation (clipped to [-5, 2]) of s' - s.
+    """
+
+    hidden_sizes: Sequence[int]
+    state_size: int
+    activation: str = "swish"
+
+    @nn.compact
+    def __call__(self, state: jax.Array, action: jax.Array) -> tuple[jax.Array, jax.Array]:
+        out = MLP(self.hidden_sizes, 2 * self.state_size, self.activation)(jnp.concatenate([state, action], axis=-1))
+        mean, log_std = jnp.split(out, 2, axis=-1)
+        return mean, jnp.clip(log_std, -5.0, 2.0)

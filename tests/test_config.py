@@ -22,9 +22,9 @@ def test_ppo_config_refuses_minibatches_that_do_not_divide_the_batch():
         PPOConfig(num_envs=10, unroll_length=3, num_minibatches=4)
 
 
-def test_ppo_config_needs_one_coefficient_per_head():
-    with pytest.raises(ConfigError, match="head_coefficients"):
-        PPOConfig(value_heads=("ext", "hand"), head_coefficients=(1.0,))
+def test_ppo_config_needs_one_coefficient_per_component():
+    with pytest.raises(ConfigError, match="reward_coefficients"):
+        PPOConfig(reward_components=("ext", "hand"), reward_coefficients=(1.0,))
 
 
 @pytest.mark.parametrize("field", ["rotation_threshold_rad", "position_threshold_m", "sim_dt_s", "drop_height_m"])

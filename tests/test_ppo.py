@@ -47,7 +47,7 @@ def test_seeds_trained_under_vmap_differ_and_metrics_are_finite(trained):
     assert final_states.iteration.tolist() == [CONFIG.num_iterations] * 2
     kernel = jax.tree.leaves(final_states.params["policy"])[0]
     assert not np.allclose(kernel[0], kernel[1])
-    for name in ("loss/policy", "loss/value", "loss/value_reward", "loss/entropy", "episode_end/episode/return"):
+    for name in ("loss/policy", "loss/value", "loss/value_composite", "loss/entropy", "episode_end/episode/return"):
         assert metrics[name].shape == (2, CONFIG.num_iterations)
         assert np.all(np.isfinite(metrics[name]))
     assert all(np.all(np.isfinite(leaf)) for leaf in jax.tree.leaves(final_states.params))
@@ -69,7 +69,7 @@ def test_multiple_named_heads_learn_their_own_rewards():
     config = PPOConfig(
         num_envs=8, unroll_length=8, num_iterations=2, num_minibatches=2, num_epochs=1,
         policy_hidden_sizes=(8,), value_hidden_sizes=(8,),
-        value_heads=("reward", "distance"), head_coefficients=(1.0, 0.5),
+        reward_components=("reward", "distance"), reward_coefficients=(1.0, 0.5), multi_critic=True,
     )  # fmt: skip
     final_state, metrics = jax.jit(lambda key: train(config, PointReach(), key, EPISODE_LENGTH))(jax.random.PRNGKey(0))
     assert jax.tree.leaves(final_state.params["value"])[-1].shape[-1] == 2

@@ -1,22 +1,29 @@
-"""Proximal Policy Optimisation, Brax-style: one jitted function per training iteration.
+"""Proximal Policy Optimisation, Brax-style, with seed 000's multi-critic and curiosity.
 
-An iteration is: a rollout of ``unroll_length`` steps of ``num_envs`` environments
-(``lax.scan``), an update of the observation statistics, GAE per value head, and
-``num_epochs`` passes of ``num_minibatches`` clipped-surrogate updates (``lax.scan``).
+One jitted function per training iteration: a rollout of ``unroll_length`` steps of
+``num_envs`` environments (``lax.scan``), an update of the observation statistics,
+the curiosity reward, GAE per value head, and ``num_epochs`` passes of
+``num_minibatches`` clipped-surrogate updates (``lax.scan``) that also train the
+dynamics model.
 
 - Policy: diagonal Gaussian over pre-tanh actions u, action = tanh(u). Log
   probabilities are taken in u-space; the tanh Jacobian cancels in the PPO ratio.
   The entropy bonus uses the Gaussian's entropy.
 - Asymmetric actor-critic: the policy reads ``obs[policy_obs_key]``, the critic
   ``obs[value_obs_key]``.
-- Value heads: the critic has one output per name in ``value_heads``; head
-  "reward" learns the task's composite ``reward``, any other name learns
-  ``info["rewards"][name]``. Each head has its own GAE; the policy's advantage is
-  sum_h coefficient_h A_h, normalised per minibatch (seed 000 eq. 5 for heads
-  ext/hand/unc). With the default single head this is plain PPO.
+- Rewards: ``reward_components`` names what the agent learns from: "reward" (the
+  task's composite), a task component (``info["rewards"][name]``: "ext", "hand"), or
+  "unc", the curiosity reward of seed 000 eqs. (3-4): r_unc = -log f(s'|s, a) under
+  a learned diagonal-Gaussian dynamics model f, divided by a running standard
+  deviation of its discounted return (as RND normalises its intrinsic reward).
+- Critics: with ``multi_critic`` one value head per component, each with its own
+  discount and its own GAE (non-episodic heads ignore episode ends and bootstrap
+  from the next state of the stream); the advantage is sum_h beta_h A_h (seed 000
+  eq. 5: V_comp = sum_h beta_h V_h). Without it, one value learns the composite
+  reward sum_h beta_h r_h (the seed's single-agent baseline).
 
-``train(config, task, rng)`` runs the whole training as one pure function, so
-``jax.vmap(lambda k: train(config, task, k))(keys)`` trains several seeds at once.
+``train(config, task, rng, episode_length)`` runs the whole training as one pure
+function, so ``jax.vmap`` over keys trains several seeds at once.
 """
 
 import dataclasses
@@ -31,7 +38,7 @@ from flax import struct
 from mjx_dex import normalization
 from mjx_dex.agents.gae import compute_gae
 from mjx_dex.config import check
-from mjx_dex.models.networks import GaussianPolicy, ValueHeads
+from mjx_dex.models.networks import GaussianDynamics, GaussianPolicy, SeparateValueHeads, ValueHeads
 from mjx_dex.wrappers import DivergenceGuard, EpisodeWrapper, VmapWrapper, wrap_for_training
 
 
@@ -67,10 +74,26 @@ class PPOConfig:
     init_action_std: float = 0.5
     policy_obs_key: str = "state"
     value_obs_key: str = "privileged_state"
-    value_heads: tuple[str, ...] = ("reward",)
-    """Named value heads; "reward" is the composite task reward, others info["rewards"][name]."""
-    head_coefficients: tuple[float, ...] = (1.0,)
-    """beta_h of seed 000 eq. (5), one per head."""
+    shared_value_torso: bool = True
+    """Value heads share one torso (True) or each has its own MLP."""
+    # rewards and critics (seed 000)
+    reward_components: tuple[str, ...] = ("reward",)
+    """"reward" (task composite), a task component of info["rewards"] ("ext", "hand"), or "unc" (curiosity)."""
+    reward_coefficients: tuple[float, ...] = (1.0,)
+    """beta of seed 000 eq. (5), one per component."""
+    multi_critic: bool = False
+    """One value head per component (MARL of seed 000) instead of one value on the beta-weighted sum."""
+    component_discounts: tuple[float, ...] = ()
+    """Discount of each component's head with multi_critic; empty: all use `discount`."""
+    component_episodic: tuple[bool, ...] = ()
+    """Whether each component's return stops at episode ends; empty: "unc" non-episodic, others episodic."""
+    # curiosity (used when "unc" is a reward component)
+    curiosity_obs_key: str = "state"
+    """Observation whose change the dynamics model predicts."""
+    dynamics_hidden_sizes: tuple[int, ...] = (256, 256)
+    dynamics_learning_rate: float = 1e-3
+    curiosity_discount: float = 0.99
+    """Discount of the intrinsic return whose running std normalises r_unc."""
     # evaluation
     num_eval_envs: int = 64
 
@@ -90,19 +113,69 @@ class PPOConfig:
             "num_minibatches",
             f"{self.num_minibatches} does not divide the batch num_envs * unroll_length = {batch}",
         )
-        check(len(self.value_heads) >= 1, "value_heads", "needs at least one head")
-        check(len(set(self.value_heads)) == len(self.value_heads), "value_heads", f"duplicate names in {self.value_heads}")
-        check(
-            len(self.head_coefficients) == len(self.value_heads),
-            "head_coefficients",
-            f"needs one coefficient per head {self.value_heads}, got {self.head_coefficients}",
-        )
-        check(all(s >= 1 for s in self.policy_hidden_sizes), "policy_hidden_sizes", "sizes must be >= 1")
-        check(all(s >= 1 for s in self.value_hidden_sizes), "value_hidden_sizes", "sizes must be >= 1")
+        components = self.reward_components
+        check(len(components) >= 1, "reward_components", "needs at least one component")
+        check(len(set(components)) == len(components), "reward_components", f"duplicate names in {components}")
+        for name, values in (
+            ("reward_coefficients", self.reward_coefficients),
+            ("component_discounts", self.component_discounts),
+            ("component_episodic", self.component_episodic),
+        ):
+            check(
+                len(values) == len(components) or (name != "reward_coefficients" and not values),
+                name,
+                f"needs one value per reward component {components}, got {values}",
+            )
+        check(all(0.0 <= d <= 1.0 for d in self.component_discounts), "component_discounts", "must be in [0, 1]")
+        check(0.0 <= self.curiosity_discount <= 1.0, "curiosity_discount", f"must be in [0, 1], got {self.curiosity_discount}")
+        check(self.dynamics_learning_rate > 0, "dynamics_learning_rate", f"must be > 0, got {self.dynamics_learning_rate}")
+        for name in ("policy_hidden_sizes", "value_hidden_sizes", "dynamics_hidden_sizes"):
+            check(all(s >= 1 for s in getattr(self, name)), name, "sizes must be >= 1")
 
     @property
     def env_steps_per_iteration(self) -> int:
         return self.num_envs * self.unroll_length
+
+    @property
+    def value_heads(self) -> tuple[str, ...]:
+        return self.reward_components if self.multi_critic else ("composite",)
+
+    @property
+    def curiosity(self) -> bool:
+        return "unc" in self.reward_components
+
+
+AGENT_VARIANTS = ("ppo", "single_composite", "multi_critic")
+
+
+def agent_variant(config: PPOConfig, variant: str, coefficients: tuple[float, float, float]) -> PPOConfig:
+    """The seed 000 comparison's agents, identical but for their rewards and critics.
+
+    ``ppo``: one critic on the task reward. ``single_composite``: one critic on
+    b1 r_ext + b2 r_hand + b3 r_unc. ``multi_critic``: heads V_ext, V_hand, V_unc on
+    their own rewards, advantages combined with (b1, b2, b3) (eq. 5).
+    """
+    check(variant in AGENT_VARIANTS, "agent", f"{variant!r} is not one of {list(AGENT_VARIANTS)}")
+    if variant == "ppo":
+        return dataclasses.replace(config, reward_components=("reward",), reward_coefficients=(1.0,), multi_critic=False,
+                                   component_discounts=(), component_episodic=())  # fmt: skip
+    return dataclasses.replace(
+        config,
+        reward_components=("ext", "hand", "unc"),
+        reward_coefficients=tuple(coefficients),
+        multi_critic=variant == "multi_critic",
+    )
+
+
+@struct.dataclass
+class CuriosityState:
+    """The dynamics model and the statistics that normalise r_unc."""
+
+    params: dict
+    opt_state: Any
+    running_return: jax.Array
+    """Per-env discounted intrinsic return, carried across iterations (non-episodic)."""
+    return_stats: normalization.RunningStatistics
 
 
 @struct.dataclass
@@ -115,6 +188,7 @@ class TrainState:
     env_state: State
     rng: jax.Array
     iteration: jax.Array
+    curiosity: CuriosityState | None = None
 
 
 class Transition(NamedTuple):
@@ -122,6 +196,7 @@ class Transition(NamedTuple):
 
     obs: dict
     next_obs: dict
+    action: jax.Array
     raw_action: jax.Array
     log_prob: jax.Array
     rewards: jax.Array
@@ -153,16 +228,35 @@ class PPO:
         self.train_env, self.eval_env = train_env, eval_env
         self.episode_length = episode_length
         sizes = train_env.observation_size
-        for field, key in (("policy_obs_key", config.policy_obs_key), ("value_obs_key", config.value_obs_key)):
+        keys = [("policy_obs_key", config.policy_obs_key), ("value_obs_key", config.value_obs_key)]
+        if config.curiosity:
+            keys.append(("curiosity_obs_key", config.curiosity_obs_key))
+        for field, key in keys:
             check(key in sizes, field, f"the task has no observation {key!r}; it has {sorted(sizes)}")
         self.policy_net = GaussianPolicy(
             config.policy_hidden_sizes, train_env.action_size, config.activation, config.init_action_std
         )
-        self.value_net = ValueHeads(config.value_hidden_sizes, config.value_heads, config.activation)
+        value_type = ValueHeads if config.shared_value_torso else SeparateValueHeads
+        self.value_net = value_type(config.value_hidden_sizes, config.value_heads, config.activation)
         self.optimizer = optax.chain(optax.clip_by_global_norm(config.max_grad_norm), optax.adam(config.learning_rate))
-        self._obs_keys = tuple(sorted({config.policy_obs_key, config.value_obs_key}))
-        self._head_coefficients = jnp.array(config.head_coefficients, jnp.float32)
-        self._head_discounts = jnp.full(len(config.value_heads), config.discount, jnp.float32)
+        self._obs_keys = tuple(sorted({k for _, k in keys}))
+        components = config.reward_components
+        self._component_coefficients = jnp.array(config.reward_coefficients, jnp.float32)
+        if config.multi_critic:
+            self._head_coefficients = self._component_coefficients
+            self._head_discounts = jnp.array(config.component_discounts or (config.discount,) * len(components), jnp.float32)
+            self._head_episodic = jnp.array(config.component_episodic or [c != "unc" for c in components], jnp.float32)
+        else:
+            self._head_coefficients = jnp.ones(1, jnp.float32)
+            self._head_discounts = jnp.array([config.discount], jnp.float32)
+            self._head_episodic = jnp.ones(1, jnp.float32)
+        if config.curiosity:
+            self.dynamics_net = GaussianDynamics(
+                config.dynamics_hidden_sizes, sizes[config.curiosity_obs_key][-1], config.activation
+            )
+            self.dynamics_optimizer = optax.chain(
+                optax.clip_by_global_norm(config.max_grad_norm), optax.adam(config.dynamics_learning_rate)
+            )
 
     # -- networks -----------------------------------------------------------------
 
@@ -185,10 +279,18 @@ class PPO:
             return jnp.tanh(mean)
         return jnp.tanh(mean + jnp.exp(log_std) * jax.random.normal(rng, mean.shape))
 
+    def dynamics_nll(self, dynamics_params, obs_stats, obs, action, next_obs):
+        """-log f(s'|s, a) (seed 000 eq. 4) of normalised states, summed over state dimensions."""
+        key = self.config.curiosity_obs_key
+        state = self._normalize(obs_stats, obs)[key]
+        change = self._normalize(obs_stats, next_obs)[key] - state
+        mean, log_std = self.dynamics_net.apply(dynamics_params, state, action)
+        return -_gaussian_log_prob(change, mean, log_std)
+
     # -- training -----------------------------------------------------------------
 
     def init(self, rng: jax.Array) -> TrainState:
-        policy_rng, value_rng, env_rng, rng = jax.random.split(rng, 4)
+        policy_rng, value_rng, dynamics_rng, env_rng, rng = jax.random.split(rng, 5)
         env_state = self.train_env.reset(jax.random.split(env_rng, self.config.num_envs))
         example = {k: env_state.obs[k][0] for k in self._obs_keys}
         obs_stats = normalization.init_statistics(example)
@@ -196,12 +298,32 @@ class PPO:
             "policy": self.policy_net.init(policy_rng, example[self.config.policy_obs_key]),
             "value": self.value_net.init(value_rng, example[self.config.value_obs_key]),
         }
-        return TrainState(params, self.optimizer.init(params), obs_stats, env_state, rng, jnp.zeros((), jnp.int32))
+        curiosity = None
+        if self.config.curiosity:
+            dynamics_params = self.dynamics_net.init(
+                dynamics_rng, example[self.config.curiosity_obs_key], jnp.zeros(self.train_env.action_size)
+            )
+            curiosity = CuriosityState(
+                dynamics_params,
+                self.dynamics_optimizer.init(dynamics_params),
+                jnp.zeros(self.config.num_envs, jnp.float32),
+                normalization.init_statistics(jnp.zeros((), jnp.float32)),
+            )
+        opt_state = self.optimizer.init(params)
+        return TrainState(params, opt_state, obs_stats, env_state, rng, jnp.zeros((), jnp.int32), curiosity)
 
-    def _head_rewards(self, state: State) -> jax.Array:
-        rewards = [
-            state.reward if name == "reward" else state.info["rewards"][name] for name in self.config.value_heads
-        ]
+    def _component_rewards(self, state: State) -> jax.Array:
+        """Task reward components, (..., num_components); "unc" is filled in after the rollout."""
+        rewards = []
+        for name in self.config.reward_components:
+            if name == "reward":
+                rewards.append(state.reward)
+            elif name == "unc":
+                rewards.append(jnp.zeros_like(state.reward))
+            else:
+                if name not in state.info["rewards"]:
+                    raise KeyError(f"reward component {name!r} is not a task reward; the task has {sorted(state.info['rewards'])}")
+                rewards.append(state.info["rewards"][name])
         return jnp.stack(rewards, axis=-1) * self.config.reward_scaling
 
     def _rollout(self, params, obs_stats, env_state, rng):
@@ -210,14 +332,16 @@ class PPO:
             rng, action_rng = jax.random.split(rng)
             mean, log_std = self.policy_distribution(params, obs_stats, state.obs)
             raw_action = mean + jnp.exp(log_std) * jax.random.normal(action_rng, mean.shape)
-            next_state = self.train_env.step(state, jnp.tanh(raw_action))
+            action = jnp.tanh(raw_action)
+            next_state = self.train_env.step(state, action)
             truncation = next_state.info["truncation"]
             transition = Transition(
                 obs={k: state.obs[k] for k in self._obs_keys},
                 next_obs={k: next_state.info["final_obs"][k] for k in self._obs_keys},
+                action=action,
                 raw_action=raw_action,
                 log_prob=_gaussian_log_prob(raw_action, mean, log_std),
-                rewards=self._head_rewards(next_state),
+                rewards=self._component_rewards(next_state),
                 termination=next_state.done * (1.0 - truncation),
                 episode_end=next_state.done,
                 metrics=next_state.metrics,
@@ -226,6 +350,39 @@ class PPO:
 
         (env_state, _), rollout = jax.lax.scan(env_step, (env_state, rng), None, length=self.config.unroll_length)
         return env_state, rollout
+
+    def _curiosity_rewards(self, curiosity: CuriosityState, obs_stats, rollout: Transition):
+        """Normalised r_unc for every transition, and the updated normalisation statistics."""
+        raw = self.dynamics_nll(curiosity.params, obs_stats, rollout.obs, rollout.action, rollout.next_obs)
+
+        def discounted(running, reward):
+            running = self.config.curiosity_discount * running + reward
+            return running, running
+
+        running_return, returns = jax.lax.scan(discounted, curiosity.running_return, raw)
+        return_stats = normalization.update_statistics(curiosity.return_stats, returns, batch_ndim=2)
+        variance = return_stats.sum_squared_deviations / jnp.maximum(return_stats.count, 1.0)
+        normalised = raw / jnp.sqrt(variance + 1e-8)
+        return normalised, raw, curiosity.replace(running_return=running_return, return_stats=return_stats)
+
+    def _advantages(self, params, obs_stats, rollout: Transition, last_obs, head_rewards):
+        """Per-head GAE; episodic heads bootstrap from the state each step reached, others
+        from the next state of the stream and ignore episode ends."""
+        obs_stream = jax.tree.map(lambda seq, last: jnp.concatenate([seq, last[None]]), rollout.obs, last_obs)
+        stream_values = self.values(params, obs_stats, obs_stream)
+        values, next_stream_values = stream_values[:-1], stream_values[1:]
+        final_values = self.values(params, obs_stats, rollout.next_obs)
+        episodic = self._head_episodic
+        bootstrap = episodic * final_values + (1.0 - episodic) * next_stream_values
+        return compute_gae(
+            head_rewards,
+            values,
+            bootstrap,
+            rollout.termination[..., None] * episodic,
+            rollout.episode_end[..., None] * episodic,
+            self._head_discounts,
+            self.config.gae_lambda,
+        )
 
     def _loss(self, params, obs_stats, batch):
         cfg = self.config
@@ -252,6 +409,10 @@ class PPO:
         }
         return total, metrics
 
+    def _dynamics_loss(self, dynamics_params, obs_stats, batch):
+        """Seed 000 eq. (3): mean negative log-likelihood of the observed state changes."""
+        return jnp.mean(self.dynamics_nll(dynamics_params, obs_stats, batch["obs"], batch["action"], batch["next_obs"]))
+
     def iteration(self, ts: TrainState) -> tuple[TrainState, dict]:
         """One training iteration (jit this); returns the new state and its metrics."""
         cfg = self.config
@@ -261,17 +422,22 @@ class PPO:
         if cfg.normalize_observations:
             obs_stats = normalization.update_statistics(obs_stats, rollout.obs, batch_ndim=2)
 
-        values = self.values(ts.params, obs_stats, rollout.obs)
-        bootstrap = self.values(ts.params, obs_stats, rollout.next_obs)
-        advantages, value_targets = compute_gae(
-            rollout.rewards,
-            values,
-            bootstrap,
-            rollout.termination[..., None],
-            rollout.episode_end[..., None],
-            self._head_discounts,
-            cfg.gae_lambda,
-        )
+        metrics = {}
+        component_rewards = rollout.rewards
+        curiosity = ts.curiosity
+        if cfg.curiosity:
+            unc, raw_unc, curiosity = self._curiosity_rewards(curiosity, obs_stats, rollout)
+            index = cfg.reward_components.index("unc")
+            component_rewards = component_rewards.at[..., index].set(unc * cfg.reward_scaling)
+            metrics.update({
+                "curiosity/r_unc_mean": jnp.mean(unc), "curiosity/r_unc_std": jnp.std(unc),
+                "curiosity/nll_mean": jnp.mean(raw_unc),
+            })  # fmt: skip
+        if cfg.multi_critic:
+            head_rewards = component_rewards
+        else:
+            head_rewards = jnp.sum(component_rewards * self._component_coefficients, axis=-1, keepdims=True)
+        advantages, value_targets = self._advantages(ts.params, obs_stats, rollout, env_state.obs, head_rewards)
         data = {
             "obs": rollout.obs,
             "raw_action": rollout.raw_action,
@@ -279,14 +445,22 @@ class PPO:
             "advantage": jnp.sum(advantages * self._head_coefficients, axis=-1),
             "value_target": value_targets,
         }
+        if cfg.curiosity:
+            data.update({"action": rollout.action, "next_obs": rollout.next_obs})
         batch_size = cfg.env_steps_per_iteration
         data = jax.tree.map(lambda x: x.reshape((batch_size, *x.shape[2:])), data)
 
         def minibatch_step(carry, minibatch):
-            params, opt_state = carry
+            params, opt_state, curiosity = carry
             grads, loss_metrics = jax.grad(self._loss, has_aux=True)(params, obs_stats, minibatch)
             updates, opt_state = self.optimizer.update(grads, opt_state, params)
-            return (optax.apply_updates(params, updates), opt_state), loss_metrics
+            params = optax.apply_updates(params, updates)
+            if cfg.curiosity:
+                dynamics_loss, dynamics_grads = jax.value_and_grad(self._dynamics_loss)(curiosity.params, obs_stats, minibatch)
+                updates, dynamics_opt_state = self.dynamics_optimizer.update(dynamics_grads, curiosity.opt_state, curiosity.params)
+                curiosity = curiosity.replace(params=optax.apply_updates(curiosity.params, updates), opt_state=dynamics_opt_state)
+                loss_metrics = {**loss_metrics, "loss/dynamics_nll": dynamics_loss}
+            return (params, opt_state, curiosity), loss_metrics
 
         def epoch_step(carry, epoch_rng):
             order = jax.random.permutation(epoch_rng, batch_size)
@@ -295,15 +469,15 @@ class PPO:
             )
             return jax.lax.scan(minibatch_step, carry, minibatches)
 
-        (params, opt_state), loss_metrics = jax.lax.scan(
-            epoch_step, (ts.params, ts.opt_state), jax.random.split(shuffle_rng, cfg.num_epochs)
+        (params, opt_state, curiosity), loss_metrics = jax.lax.scan(
+            epoch_step, (ts.params, ts.opt_state, curiosity), jax.random.split(shuffle_rng, cfg.num_epochs)
         )
-        metrics = {k: jnp.mean(v) for k, v in loss_metrics.items()}
+        metrics.update({k: jnp.mean(v) for k, v in loss_metrics.items()})
         metrics.update(_episode_end_means(rollout.metrics, rollout.episode_end))
-        metrics["train/reward"] = jnp.mean(rollout.rewards[..., 0])
+        metrics["train/reward"] = jnp.mean(jnp.sum(component_rewards * self._component_coefficients, axis=-1))
         metrics["train/episodes"] = jnp.sum(rollout.episode_end)
         metrics["train/diverged"] = jnp.sum(rollout.metrics["diverged"])
-        new_state = TrainState(params, opt_state, obs_stats, env_state, rng, ts.iteration + 1)
+        new_state = TrainState(params, opt_state, obs_stats, env_state, rng, ts.iteration + 1, curiosity)
         return new_state, metrics
 
     def evaluate(self, ts: TrainState, rng: jax.Array) -> dict:

@@ -1,0 +1,123 @@
+"""Seed 000's multi-critic advantages and curiosity model."""
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+import pytest
+
+from mjx_dex import normalization
+from mjx_dex.agents.gae import compute_gae
+from mjx_dex.agents.ppo import PPO, PPOConfig, Transition, agent_variant, make_envs
+from mjx_dex.config import ConfigError
+from toy_tasks import PointReach
+
+EPISODE_LENGTH = 20
+
+
+def test_multi_head_advantage_equals_gae_of_the_combined_reward_under_v_comp():
+    """With one discount and one set of episode flags, GAE is linear in (r, V):
+    sum_h b_h GAE(r_h, V_h) = GAE(sum_h b_h r_h, V_comp = sum_h b_h V_h) (eq. 5)."""
+    rng = np.random.default_rng(0)
+    steps, envs, heads = 10, 4, 3
+    rewards, values, bootstrap = (rng.normal(size=(steps, envs, heads)).astype(np.float32) for _ in range(3))
+    terminated = (rng.uniform(size=(steps, envs, 1)) < 0.1).astype(np.float32)
+    ended = np.maximum(terminated, (rng.uniform(size=(steps, envs, 1)) < 0.1).astype(np.float32))
+    beta = np.array([1.0, 0.3, 0.7], np.float32)
+    per_head, _ = compute_gae(rewards, values, bootstrap, terminated, ended, 0.97, 0.9)
+    combined, _ = compute_gae(rewards @ beta, values @ beta, bootstrap @ beta, terminated[..., 0], ended[..., 0], 0.97, 0.9)
+    np.testing.assert_allclose(np.asarray(per_head) @ beta, combined, rtol=1e-4, atol=1e-5)
+
+
+def _agent(**overrides):
+    config = PPOConfig(
+        num_envs=1, unroll_length=4, num_minibatches=1, policy_hidden_sizes=(8,), value_hidden_sizes=(8,),
+        dynamics_hidden_sizes=(16,), reward_components=("reward", "unc"), reward_coefficients=(1.0, 1.0),
+        multi_critic=True, normalize_observations=False, **overrides,
+    )  # fmt: skip
+    train_env, eval_env = make_envs(PointReach(), config, EPISODE_LENGTH)
+    return PPO(config, train_env, eval_env, EPISODE_LENGTH)
+
+
+def test_a_non_episodic_head_does_not_reset_at_episode_ends(monkeypatch):
+    agent = _agent(discount=0.9, gae_lambda=0.8)
+    # values: both heads read the first observation entry, so every number below is known
+    monkeypatch.setattr(agent, "values", lambda params, stats, obs: jnp.stack([obs["privileged_state"][..., 0]] * 2, -1))
+    obs_seq = np.array([1.0, 2.0, 3.0, 4.0], np.float32)
+    final_obs = np.array([2.0, 9.0, 4.0, 5.0], np.float32)  # the episode ends at t = 1: the stream jumps to 3
+    last_obs = np.array([5.0], np.float32)
+    as_obs = lambda x: {"state": jnp.stack([x, x], -1)[:, None], "privileged_state": jnp.stack([x, x], -1)[:, None]}
+    terminated = np.array([0, 1, 0, 0], np.float32)[:, None]
+    rollout = Transition(
+        obs=as_obs(obs_seq), next_obs=as_obs(final_obs), action=None, raw_action=None, log_prob=None, rewards=None,
+        termination=jnp.asarray(terminated), episode_end=jnp.asarray(terminated), metrics=None,
+    )  # fmt: skip
+    rewards = np.array([1.0, 2.0, 3.0, 4.0], np.float32)
+    head_rewards = jnp.asarray(np.stack([rewards, rewards], -1)[:, None])
+    last = jax.tree.map(lambda x: x[0], as_obs(last_obs))
+    advantages, _ = agent._advantages(None, None, rollout, last, head_rewards)
+    advantages = np.asarray(advantages)[:, 0]
+
+    def reference(next_values, terminal, ended):
+        result, running = np.zeros(4), 0.0
+        for t in reversed(range(4)):
+            delta = rewards[t] + 0.9 * (1 - terminal[t]) * next_values[t] - obs_seq[t]
+            running = delta + 0.9 * 0.8 * (1 - ended[t]) * running
+            result[t] = running
+        return result
+
+    episodic = reference(final_obs, terminated[:, 0], terminated[:, 0])
+    stream = reference(np.append(obs_seq[1:], last_obs), np.zeros(4), np.zeros(4))
+    np.testing.assert_allclose(advantages[:, 0], episodic, rtol=1e-5)
+    np.testing.assert_allclose(advantages[:, 1], stream, rtol=1e-5)
+    assert advantages[0, 1] != pytest.approx(advantages[0, 0])
+
+
+def _transitions(rng, num, shift):
+    """s' = s + 0.5 a (+ shift), small noise: a simple, learnable dynamics."""
+    state_rng, action_rng, noise_rng = jax.random.split(rng, 3)
+    state = jax.random.normal(state_rng, (num, 2))
+    action = jax.random.uniform(action_rng, (num, 1), minval=-1, maxval=1)
+    next_state = state + 0.5 * action + shift + 0.01 * jax.random.normal(noise_rng, (num, 2))
+    as_obs = lambda x: {"state": x, "privileged_state": x}
+    return as_obs(state), action, as_obs(next_state)
+
+
+def test_dynamics_nll_falls_and_r_unc_is_larger_on_unfamiliar_transitions():
+    agent = _agent()
+    stats = normalization.init_statistics({"state": jnp.zeros(2), "privileged_state": jnp.zeros(2)})
+    obs, action, next_obs = _transitions(jax.random.PRNGKey(0), 512, shift=0.0)
+    params = agent.dynamics_net.init(jax.random.PRNGKey(1), obs["state"][0], action[0])
+    optimizer = optax.adam(3e-3)
+
+    @jax.jit
+    def train_step(params, opt_state):
+        loss, grads = jax.value_and_grad(
+            lambda p: jnp.mean(agent.dynamics_nll(p, stats, obs, action, next_obs))
+        )(params)
+        updates, opt_state = optimizer.update(grads, opt_state)
+        return optax.apply_updates(params, updates), opt_state, loss
+
+    opt_state, losses = optimizer.init(params), []
+    for _ in range(300):
+        params, opt_state, loss = train_step(params, opt_state)
+        losses.append(float(loss))
+    assert losses[-1] < losses[0] - 3.0, (losses[0], losses[-1])
+    familiar = agent.dynamics_nll(params, stats, *_transitions(jax.random.PRNGKey(2), 256, shift=0.0))
+    unfamiliar = agent.dynamics_nll(params, stats, *_transitions(jax.random.PRNGKey(2), 256, shift=1.0))
+    assert float(jnp.mean(unfamiliar)) > float(jnp.mean(familiar)) + 10.0
+
+
+def test_agent_variants_differ_only_in_rewards_and_critics():
+    base = PPOConfig(num_envs=16, unroll_length=4, num_minibatches=2)
+    variants = {v: agent_variant(base, v, (1.0, 0.05, 0.1)) for v in ("ppo", "single_composite", "multi_critic")}
+    assert variants["ppo"].reward_components == ("reward",) and not variants["ppo"].curiosity
+    assert variants["single_composite"].value_heads == ("composite",) and variants["single_composite"].curiosity
+    assert variants["multi_critic"].value_heads == ("ext", "hand", "unc")
+    fields = ("reward_components", "reward_coefficients", "multi_critic", "component_discounts", "component_episodic")
+    strip = lambda c: dataclasses.replace(c, **{f: getattr(base, f) for f in fields})
+    assert strip(variants["ppo"]) == strip(variants["multi_critic"]) == strip(variants["single_composite"]) == base
+    with pytest.raises(ConfigError, match="agent"):
+        agent_variant(base, "marl", (1.0, 1.0, 1.0))
