@@ -86,7 +86,7 @@ def marl_vs_single():
         name="marl_vs_single",
         tasks=("hand_block", "hand_egg"),
         agents=("multi_critic", "single_composite", "ppo"),
-        ppo=PPOConfig(num_envs=1024, unroll_length=16, num_iterations=100, num_minibatches=8, num_epochs=4, num_eval_envs=64),
+        ppo=PPOConfig(num_envs=1024, unroll_length=16, num_iterations=60, num_minibatches=8, num_epochs=4, num_eval_envs=64),
         run=RunConfig(num_seeds=3, eval_every=20, checkpoint_every=20),
     )
 
