@@ -213,7 +213,7 @@ class HandManipulate(MjxTask):
         measures = self._measures(data, goal_quat, goal_position)
         metrics = self._metrics(measures, info, dropped=jnp.zeros((), bool), reached=jnp.zeros((), bool))
         zero = jnp.zeros((), jnp.float32)
-        return State(data, self._observations(data, goal_quat, goal_position), zero, zero, metrics, info)
+        return State(data, self._observations(data, measures, goal_quat, goal_position), zero, zero, metrics, info)
 
     def step(self, state: State, action: jax.Array) -> State:
         check_action_shape(action, self.action_size, self.name)
@@ -253,7 +253,7 @@ class HandManipulate(MjxTask):
         }
         return State(
             data,
-            self._observations(data, goal_quat, goal_position),
+            self._observations(data, measures, goal_quat, goal_position),
             reward.astype(jnp.float32),
             dropped.astype(jnp.float32),
             self._metrics(measures, info, dropped, reached),
@@ -306,9 +306,8 @@ class HandManipulate(MjxTask):
             "reward/hand": info["rewards"]["hand"],
         }
 
-    def _observations(self, data: mjx.Data, goal_quat: jax.Array, goal_position: jax.Array) -> dict[str, jax.Array]:
-        position = data.qpos[self._object_qpos_adr : self._object_qpos_adr + 3]
-        quat = qmath.quat_normalize(data.qpos[self._object_qpos_adr + 3 : self._object_qpos_adr + 7])
+    def _observations(self, data: mjx.Data, measures, goal_quat: jax.Array, goal_position: jax.Array) -> dict[str, jax.Array]:
+        position, quat = measures["object_position"], measures["object_quat"]
         object_velocity = data.qvel[self._object_qvel_adr : self._object_qvel_adr + 6]
         state = jnp.concatenate(
             [
