@@ -207,13 +207,15 @@ class AutoReset(Wrapper):
     """Starts a fresh episode (a new ``reset`` with its own key) where ``done``.
 
     The returned state carries the step's reward, done, metrics and the info that
-    describes the transition (``TRANSITION_INFO``: truncation, Brax's episode
-    bookkeeping), the reset episode's pipeline state, observation and remaining
-    info, and ``info["final_obs"]``, the observation the step reached (equal to
-    ``obs`` where not done).
+    describes the transition (``TRANSITION_INFO``: the per-component rewards,
+    truncation, Brax's episode bookkeeping), the reset episode's pipeline state,
+    observation and remaining info, and ``info["final_obs"]``, the observation the
+    step reached (equal to ``obs`` where not done). A learner that reads
+    ``info["rewards"]`` thus sees the terminal step's rewards (a drop penalty, say),
+    not the fresh episode's zeros.
     """
 
-    TRANSITION_INFO = ("truncation", "episode_done", "episode_metrics")
+    TRANSITION_INFO = ("rewards", "truncation", "episode_done", "episode_metrics")
 
     def reset(self, rng: jax.Array) -> State:
         rng, reset_rng = jax.random.split(rng)

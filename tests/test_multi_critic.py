@@ -10,7 +10,7 @@ import pytest
 
 from mjx_dex import normalization
 from mjx_dex.agents.gae import compute_gae
-from mjx_dex.agents.ppo import PPO, PPOConfig, Transition, agent_variant, make_envs
+from mjx_dex.agents.ppo import PPO, CuriosityState, PPOConfig, Transition, agent_variant, make_envs
 from mjx_dex.config import ConfigError
 from toy_tasks import PointReach
 
@@ -32,13 +32,24 @@ def test_multi_head_advantage_equals_gae_of_the_combined_reward_under_v_comp():
 
 
 def _agent(**overrides):
-    config = PPOConfig(
-        num_envs=1, unroll_length=4, num_minibatches=1, policy_hidden_sizes=(8,), value_hidden_sizes=(8,),
-        dynamics_hidden_sizes=(16,), reward_components=("reward", "unc"), reward_coefficients=(1.0, 1.0),
-        multi_critic=True, normalize_observations=False, **overrides,
-    )  # fmt: skip
+    config = PPOConfig(**{
+        "num_envs": 1, "unroll_length": 4, "num_minibatches": 1, "policy_hidden_sizes": (8,), "value_hidden_sizes": (8,),
+        "dynamics_hidden_sizes": (16,), "reward_components": ("reward", "unc"), "reward_coefficients": (1.0, 1.0),
+        "multi_critic": True, "normalize_observations": False, **overrides,
+    })  # fmt: skip
     train_env, eval_env = make_envs(PointReach(), config, EPISODE_LENGTH)
     return PPO(config, train_env, eval_env, EPISODE_LENGTH)
+
+
+def test_component_rewards_are_the_task_reward_on_every_step_terminal_steps_included():
+    """PointReach's only component equals its reward: a learner on ("distance",) must
+    see exactly what one on ("reward",) sees, also on the steps where episodes end."""
+    agent = _agent(num_envs=4, unroll_length=EPISODE_LENGTH + 4, reward_components=("reward", "distance"))
+    state = agent.init(jax.random.PRNGKey(3))
+    _, rollout = jax.jit(agent._rollout)(state.params, state.obs_stats, state.env_state, jax.random.PRNGKey(4))
+    rewards = np.asarray(rollout.rewards)
+    assert np.asarray(rollout.episode_end).sum() >= 4
+    np.testing.assert_allclose(rewards[..., 1], rewards[..., 0], rtol=1e-6)
 
 
 def test_a_non_episodic_head_does_not_reset_at_episode_ends(monkeypatch):
@@ -108,6 +119,18 @@ def test_dynamics_nll_falls_and_r_unc_is_larger_on_unfamiliar_transitions():
     familiar = agent.dynamics_nll(params, stats, *_transitions(jax.random.PRNGKey(2), 256, shift=0.0))
     unfamiliar = agent.dynamics_nll(params, stats, *_transitions(jax.random.PRNGKey(2), 256, shift=1.0))
     assert float(jnp.mean(unfamiliar)) > float(jnp.mean(familiar)) + 10.0
+
+    # the normalised r_unc of a rollout batch: centred on the batch, positive where unfamiliar
+    mixed = [jax.tree.map(lambda a, b: jnp.concatenate([a, b]).reshape(4, 128, -1), f, u) for f, u in zip(
+        _transitions(jax.random.PRNGKey(3), 256, shift=0.0), _transitions(jax.random.PRNGKey(4), 256, shift=1.0))]
+    rollout = Transition(obs=mixed[0], action=mixed[1], next_obs=mixed[2], raw_action=None, log_prob=None,
+                         rewards=None, termination=None, episode_end=None, metrics=None)  # fmt: skip
+    curiosity = CuriosityState(params, None, jnp.zeros(128), normalization.init_statistics(jnp.zeros(())))
+    r_unc, raw, curiosity = agent._curiosity_rewards(curiosity, stats, rollout)
+    assert abs(float(jnp.mean(r_unc))) < 1e-4 * float(jnp.std(r_unc))
+    assert float(jnp.mean(r_unc[2:])) > 0.0 > float(jnp.max(r_unc[:2]))
+    np.testing.assert_allclose(r_unc * jnp.std(raw) / jnp.std(r_unc), raw - jnp.mean(raw), rtol=1e-4, atol=1e-3)
+    assert float(curiosity.return_stats.count) == 4 * 128
 
 
 def test_agent_variants_differ_only_in_rewards_and_critics():

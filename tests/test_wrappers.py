@@ -46,6 +46,9 @@ def test_auto_reset_starts_a_fresh_episode_and_keeps_the_final_observation():
     # the transition's own bookkeeping survives the reset: a time-out is marked as truncation
     np.testing.assert_array_equal(states.info["truncation"][:, 0], [0, 0, 1, 0, 0, 1, 0])
     np.testing.assert_array_equal(states.info["episode_metrics"]["length"][:, 0], [1, 2, 3, 1, 2, 3, 1])
+    # so do the step's reward components: the terminal step's, not the fresh episode's zeros
+    np.testing.assert_allclose(states.info["rewards"]["distance"], states.reward, rtol=1e-6)
+    assert np.all(np.asarray(states.info["rewards"]["distance"])[[2, 5]] != 0.0)
     # the running return restarts with each episode
     rewards = np.asarray(states.reward[:, 0])
     expected_return = [rewards[0], rewards[:2].sum(), rewards[:3].sum(), rewards[3], rewards[3:5].sum(), rewards[3:6].sum(), rewards[6]]

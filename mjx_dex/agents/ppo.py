@@ -14,8 +14,12 @@ dynamics model.
 - Rewards: ``reward_components`` names what the agent learns from: "reward" (the
   task's composite), a task component (``info["rewards"][name]``: "ext", "hand"), or
   "unc", the curiosity reward of seed 000 eqs. (3-4): r_unc = -log f(s'|s, a) under
-  a learned diagonal-Gaussian dynamics model f, divided by a running standard
-  deviation of its discounted return (as RND normalises its intrinsic reward).
+  a learned diagonal-Gaussian dynamics model f, centred on the rollout batch's mean
+  and divided by a running standard deviation of its discounted return (as RND
+  normalises its intrinsic reward). The seed leaves the scale open; centring is our
+  reading: a Gaussian NLL has an arbitrary offset (it turns negative as f sharpens),
+  and a persistently signed per-step reward would teach an episodic critic to end or
+  to prolong episodes for its sign alone, not for novelty.
 - Critics: with ``multi_critic`` one value head per component, each with its own
   discount and its own GAE (non-episodic heads ignore episode ends and bootstrap
   from the next state of the stream); the advantage is sum_h beta_h A_h (seed 000
@@ -93,7 +97,7 @@ class PPOConfig:
     dynamics_hidden_sizes: tuple[int, ...] = (256, 256)
     dynamics_learning_rate: float = 1e-3
     curiosity_discount: float = 0.99
-    """Discount of the intrinsic return whose running std normalises r_unc."""
+    """Discount of the (centred) intrinsic return whose running std normalises r_unc."""
     # evaluation
     num_eval_envs: int = 64
 
@@ -352,17 +356,21 @@ class PPO:
         return env_state, rollout
 
     def _curiosity_rewards(self, curiosity: CuriosityState, obs_stats, rollout: Transition):
-        """Normalised r_unc for every transition, and the updated normalisation statistics."""
+        """Normalised r_unc for every transition, the raw NLL, and the updated statistics.
+
+        r_unc = (nll - mean_batch(nll)) / std(R), R the running discounted return of the
+        centred nll (per env, across episodes and iterations)."""
         raw = self.dynamics_nll(curiosity.params, obs_stats, rollout.obs, rollout.action, rollout.next_obs)
+        centred = raw - jnp.mean(raw)
 
         def discounted(running, reward):
             running = self.config.curiosity_discount * running + reward
             return running, running
 
-        running_return, returns = jax.lax.scan(discounted, curiosity.running_return, raw)
+        running_return, returns = jax.lax.scan(discounted, curiosity.running_return, centred)
         return_stats = normalization.update_statistics(curiosity.return_stats, returns, batch_ndim=2)
         variance = return_stats.sum_squared_deviations / jnp.maximum(return_stats.count, 1.0)
-        normalised = raw / jnp.sqrt(variance + 1e-8)
+        normalised = centred / jnp.sqrt(variance + 1e-8)
         return normalised, raw, curiosity.replace(running_return=running_return, return_stats=return_stats)
 
     def _advantages(self, params, obs_stats, rollout: Transition, last_obs, head_rewards):
