@@ -26,6 +26,14 @@ dynamics model.
   eq. 5: V_comp = sum_h beta_h V_h). Without it, one value learns the composite
   reward sum_h beta_h r_h (the seed's single-agent baseline).
 
+- Observation encoder (seed 004): with ``pca_input_size`` N > 0, the last N entries
+  of ``obs[pca_obs_key]`` are replaced by their ``pca_components`` principal
+  coordinates before normalisation, in every network's input. The PCA is fitted in
+  ``init`` on ``pca_num_steps`` steps of all ``num_envs`` training environments
+  driven by uniformly random actions in [-1, 1] (the seed does not say which policy
+  collected its F/T data; random actions are the policy-free reading), and kept,
+  frozen, in ``params["obs_encoder"]``, so it is checkpointed with the run.
+
 ``train(config, task, rng, episode_length)`` runs the whole training as one pure
 function, so ``jax.vmap`` over keys trains several seeds at once.
 """
@@ -39,7 +47,7 @@ import optax
 from brax.envs.base import Env, State
 from flax import struct
 
-from mjx_dex import normalization
+from mjx_dex import normalization, pca
 from mjx_dex.agents.gae import compute_gae
 from mjx_dex.config import check
 from mjx_dex.models.networks import GaussianDynamics, GaussianPolicy, SeparateValueHeads, ValueHeads
@@ -98,6 +106,13 @@ class PPOConfig:
     dynamics_learning_rate: float = 1e-3
     curiosity_discount: float = 0.99
     """Discount of the (centred) intrinsic return whose running std normalises r_unc."""
+    # observation encoder (seed 004's PCA; module docstring)
+    pca_obs_key: str = "state"
+    pca_input_size: int = 0
+    """0: no encoder; N: the last N entries of obs[pca_obs_key] are PCA-encoded."""
+    pca_components: int = 18
+    pca_num_steps: int = 150
+    """Random-action steps per training environment whose observations fit the PCA."""
     # evaluation
     num_eval_envs: int = 64
 
@@ -135,6 +150,19 @@ class PPOConfig:
         check(self.dynamics_learning_rate > 0, "dynamics_learning_rate", f"must be > 0, got {self.dynamics_learning_rate}")
         for name in ("policy_hidden_sizes", "value_hidden_sizes", "dynamics_hidden_sizes"):
             check(all(s >= 1 for s in getattr(self, name)), name, "sizes must be >= 1")
+        check(self.pca_input_size >= 0, "pca_input_size", f"must be >= 0, got {self.pca_input_size}")
+        if self.pca_input_size:
+            check(
+                1 <= self.pca_components <= self.pca_input_size,
+                "pca_components",
+                f"must be in [1, pca_input_size={self.pca_input_size}], got {self.pca_components}",
+            )
+            check(
+                self.pca_num_steps * self.num_envs >= 2 * self.pca_input_size,
+                "pca_num_steps",
+                f"pca_num_steps * num_envs = {self.pca_num_steps * self.num_envs} samples are too few "
+                f"to fit {self.pca_input_size} features (need at least {2 * self.pca_input_size})",
+            )
 
     @property
     def env_steps_per_iteration(self) -> int:
@@ -235,8 +263,18 @@ class PPO:
         keys = [("policy_obs_key", config.policy_obs_key), ("value_obs_key", config.value_obs_key)]
         if config.curiosity:
             keys.append(("curiosity_obs_key", config.curiosity_obs_key))
+        if config.pca_input_size:
+            keys.append(("pca_obs_key", config.pca_obs_key))
         for field, key in keys:
             check(key in sizes, field, f"the task has no observation {key!r}; it has {sorted(sizes)}")
+        if config.pca_input_size:
+            size = sizes[config.pca_obs_key][-1]
+            check(
+                config.pca_input_size <= size,
+                "pca_input_size",
+                f"{config.pca_input_size} exceeds the size of obs[{config.pca_obs_key!r}] ({size})",
+            )
+            sizes = {**sizes, config.pca_obs_key: (size - config.pca_input_size + config.pca_components,)}
         self.policy_net = GaussianPolicy(
             config.policy_hidden_sizes, train_env.action_size, config.activation, config.init_action_std
         )
@@ -264,17 +302,28 @@ class PPO:
 
     # -- networks -----------------------------------------------------------------
 
-    def _normalize(self, obs_stats, obs):
+    def _encode(self, encoder, obs):
+        """The observations the networks read: the used keys, with the PCA applied."""
         obs = {k: obs[k] for k in self._obs_keys}
+        if self.config.pca_input_size:
+            key, size = self.config.pca_obs_key, self.config.pca_input_size
+            encoder = jax.lax.stop_gradient(encoder)
+            obs[key] = jnp.concatenate([obs[key][..., :-size], pca.encode(encoder, obs[key][..., -size:])], axis=-1)
+        return obs
+
+    def _normalize(self, obs_stats, obs, encoder=None):
+        obs = self._encode(encoder, obs)
         return normalization.normalize(obs_stats, obs) if self.config.normalize_observations else obs
 
     def policy_distribution(self, params, obs_stats, obs):
         """(mean, log_std) of the pre-tanh action for raw observations ``obs``."""
-        return self.policy_net.apply(params["policy"], self._normalize(obs_stats, obs)[self.config.policy_obs_key])
+        features = self._normalize(obs_stats, obs, params.get("obs_encoder"))
+        return self.policy_net.apply(params["policy"], features[self.config.policy_obs_key])
 
     def values(self, params, obs_stats, obs):
         """Value of every head, shape (..., num_heads)."""
-        return self.value_net.apply(params["value"], self._normalize(obs_stats, obs)[self.config.value_obs_key])
+        features = self._normalize(obs_stats, obs, params.get("obs_encoder"))
+        return self.value_net.apply(params["value"], features[self.config.value_obs_key])
 
     def act(self, params, obs_stats, obs, rng=None):
         """Action in [-1, 1]: tanh of the mean when ``rng`` is None, else of a sample."""
@@ -283,25 +332,43 @@ class PPO:
             return jnp.tanh(mean)
         return jnp.tanh(mean + jnp.exp(log_std) * jax.random.normal(rng, mean.shape))
 
-    def dynamics_nll(self, dynamics_params, obs_stats, obs, action, next_obs):
+    def dynamics_nll(self, dynamics_params, obs_stats, obs, action, next_obs, encoder=None):
         """-log f(s'|s, a) (seed 000 eq. 4) of normalised states, summed over state dimensions."""
         key = self.config.curiosity_obs_key
-        state = self._normalize(obs_stats, obs)[key]
-        change = self._normalize(obs_stats, next_obs)[key] - state
+        state = self._normalize(obs_stats, obs, encoder)[key]
+        change = self._normalize(obs_stats, next_obs, encoder)[key] - state
         mean, log_std = self.dynamics_net.apply(dynamics_params, state, action)
         return -_gaussian_log_prob(change, mean, log_std)
 
     # -- training -----------------------------------------------------------------
 
+    def fit_obs_encoder(self, rng: jax.Array) -> dict:
+        """The PCA of seed 004, fitted on random-action rollouts (module docstring)."""
+        cfg = self.config
+        reset_rng, action_rng = jax.random.split(rng)
+        state = self.train_env.reset(jax.random.split(reset_rng, cfg.num_envs))
+
+        def step(state, step_rng):
+            action = jax.random.uniform(step_rng, (cfg.num_envs, self.train_env.action_size), minval=-1.0, maxval=1.0)
+            state = self.train_env.step(state, action)
+            return state, state.obs[cfg.pca_obs_key][..., -cfg.pca_input_size :]
+
+        _, samples = jax.lax.scan(step, state, jax.random.split(action_rng, cfg.pca_num_steps))
+        return pca.fit(samples.reshape(-1, cfg.pca_input_size), cfg.pca_components)
+
     def init(self, rng: jax.Array) -> TrainState:
         policy_rng, value_rng, dynamics_rng, env_rng, rng = jax.random.split(rng, 5)
         env_state = self.train_env.reset(jax.random.split(env_rng, self.config.num_envs))
-        example = {k: env_state.obs[k][0] for k in self._obs_keys}
+        params = {}
+        if self.config.pca_input_size:
+            encoder_rng, rng = jax.random.split(rng)
+            params["obs_encoder"] = self.fit_obs_encoder(encoder_rng)
+        example = self._encode(params.get("obs_encoder"), {k: env_state.obs[k][0] for k in self._obs_keys})
         obs_stats = normalization.init_statistics(example)
-        params = {
+        params.update({
             "policy": self.policy_net.init(policy_rng, example[self.config.policy_obs_key]),
             "value": self.value_net.init(value_rng, example[self.config.value_obs_key]),
-        }
+        })  # fmt: skip
         curiosity = None
         if self.config.curiosity:
             dynamics_params = self.dynamics_net.init(
@@ -355,12 +422,12 @@ class PPO:
         (env_state, _), rollout = jax.lax.scan(env_step, (env_state, rng), None, length=self.config.unroll_length)
         return env_state, rollout
 
-    def _curiosity_rewards(self, curiosity: CuriosityState, obs_stats, rollout: Transition):
+    def _curiosity_rewards(self, curiosity: CuriosityState, obs_stats, rollout: Transition, encoder=None):
         """Normalised r_unc for every transition, the raw NLL, and the updated statistics.
 
         r_unc = (nll - mean_batch(nll)) / std(R), R the running discounted return of the
         centred nll (per env, across episodes and iterations)."""
-        raw = self.dynamics_nll(curiosity.params, obs_stats, rollout.obs, rollout.action, rollout.next_obs)
+        raw = self.dynamics_nll(curiosity.params, obs_stats, rollout.obs, rollout.action, rollout.next_obs, encoder)
         centred = raw - jnp.mean(raw)
 
         def discounted(running, reward):
@@ -376,6 +443,7 @@ class PPO:
     def _advantages(self, params, obs_stats, rollout: Transition, last_obs, head_rewards):
         """Per-head GAE; episodic heads bootstrap from the state each step reached, others
         from the next state of the stream and ignore episode ends."""
+        last_obs = {k: last_obs[k] for k in rollout.obs}
         obs_stream = jax.tree.map(lambda seq, last: jnp.concatenate([seq, last[None]]), rollout.obs, last_obs)
         stream_values = self.values(params, obs_stats, obs_stream)
         values, next_stream_values = stream_values[:-1], stream_values[1:]
@@ -417,9 +485,10 @@ class PPO:
         }
         return total, metrics
 
-    def _dynamics_loss(self, dynamics_params, obs_stats, batch):
+    def _dynamics_loss(self, dynamics_params, obs_stats, batch, encoder):
         """Seed 000 eq. (3): mean negative log-likelihood of the observed state changes."""
-        return jnp.mean(self.dynamics_nll(dynamics_params, obs_stats, batch["obs"], batch["action"], batch["next_obs"]))
+        nll = self.dynamics_nll(dynamics_params, obs_stats, batch["obs"], batch["action"], batch["next_obs"], encoder)
+        return jnp.mean(nll)
 
     def iteration(self, ts: TrainState) -> tuple[TrainState, dict]:
         """One training iteration (jit this); returns the new state and its metrics."""
@@ -428,13 +497,14 @@ class PPO:
         env_state, rollout = self._rollout(ts.params, ts.obs_stats, ts.env_state, rollout_rng)
         obs_stats = ts.obs_stats
         if cfg.normalize_observations:
-            obs_stats = normalization.update_statistics(obs_stats, rollout.obs, batch_ndim=2)
+            encoded = self._encode(ts.params.get("obs_encoder"), rollout.obs)
+            obs_stats = normalization.update_statistics(obs_stats, encoded, batch_ndim=2)
 
         metrics = {}
         component_rewards = rollout.rewards
         curiosity = ts.curiosity
         if cfg.curiosity:
-            unc, raw_unc, curiosity = self._curiosity_rewards(curiosity, obs_stats, rollout)
+            unc, raw_unc, curiosity = self._curiosity_rewards(curiosity, obs_stats, rollout, ts.params.get("obs_encoder"))
             index = cfg.reward_components.index("unc")
             component_rewards = component_rewards.at[..., index].set(unc * cfg.reward_scaling)
             metrics.update({
@@ -464,7 +534,9 @@ class PPO:
             updates, opt_state = self.optimizer.update(grads, opt_state, params)
             params = optax.apply_updates(params, updates)
             if cfg.curiosity:
-                dynamics_loss, dynamics_grads = jax.value_and_grad(self._dynamics_loss)(curiosity.params, obs_stats, minibatch)
+                dynamics_loss, dynamics_grads = jax.value_and_grad(self._dynamics_loss)(
+                    curiosity.params, obs_stats, minibatch, params.get("obs_encoder")
+                )
                 updates, dynamics_opt_state = self.dynamics_optimizer.update(dynamics_grads, curiosity.opt_state, curiosity.params)
                 curiosity = curiosity.replace(params=optax.apply_updates(curiosity.params, updates), opt_state=dynamics_opt_state)
                 loss_metrics = {**loss_metrics, "loss/dynamics_nll": dynamics_loss}
