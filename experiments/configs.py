@@ -91,6 +91,26 @@ def marl_vs_single():
     )
 
 
+def kinesthetic():
+    """Seed 004: proprioception vs + kinesthesia vs + kinesthesia with PCA; seen objects, unseen mass, unseen CoM.
+
+    The critic reads the policy's observation (``value_obs_key="state"``): seed 004's
+    baselines differ only in their observation modalities, and a critic told the
+    object's mass and CoM would blur exactly that difference.
+    """
+    from mjx_dex.experiments.kinesthetic import KinestheticExperiment
+
+    return KinestheticExperiment(
+        name="kinesthetic",
+        task=default_config("kinesthetic_rotate"),
+        ppo=PPOConfig(
+            num_envs=4096, unroll_length=16, num_iterations=100, num_minibatches=8, num_epochs=4,
+            value_obs_key="state", num_eval_envs=64,
+        ),  # fmt: skip
+        run=RunConfig(num_seeds=3, eval_every=25, checkpoint_every=25),
+    )
+
+
 def smoke(config):
     """The same experiment at a size that runs in seconds (tests, CI)."""
     return dataclasses.replace(
@@ -107,12 +127,16 @@ def smoke(config):
             value_hidden_sizes=(32,),
             dynamics_hidden_sizes=(32,),
             num_eval_envs=4,
+            pca_num_steps=10,
         ),
         run=dataclasses.replace(config.run, eval_every=1, checkpoint_every=1, num_seeds=2 if hasattr(config, "agents") else 1),
+        **({"eval_rollouts": 4} if hasattr(config, "eval_rollouts") else {}),
     )
 
 
-EXPERIMENTS: dict[str, Callable[[], Any]] = {"quickstart": quickstart, "marl_vs_single": marl_vs_single}
+EXPERIMENTS: dict[str, Callable[[], Any]] = {
+    "quickstart": quickstart, "marl_vs_single": marl_vs_single, "kinesthetic": kinesthetic,
+}  # fmt: skip
 
 
 def get_experiment(name: str) -> Any:

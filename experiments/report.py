@@ -25,6 +25,8 @@ REPORTED_METRICS = (
     "eval/consecutive_successes",
     "eval/orientation_error_rad",
     "eval/dropped",
+    "eval/successes",
+    "eval/fell",
     "eval/reward/ext",
     "eval/reward/hand",
 )

@@ -14,7 +14,7 @@ import jax
 
 from mjx_dex.checkpoint import CheckpointMismatch
 from mjx_dex.config import ConfigError, apply_overrides, field_names, parse_cli_overrides
-from mjx_dex.experiments import comparison, configs, ppo_runner
+from mjx_dex.experiments import comparison, configs, kinesthetic, ppo_runner
 from mjx_dex.tasks import default_config
 
 
@@ -61,7 +61,8 @@ def main(argv: list[str] | None = None) -> int:
         print("\n".join(field_names(config)))
         return 0
     enable_compilation_cache()
-    runner = comparison.run if isinstance(config, comparison.ComparisonExperiment) else ppo_runner.run
+    runners = {comparison.ComparisonExperiment: comparison.run, kinesthetic.KinestheticExperiment: kinesthetic.run}
+    runner = runners.get(type(config), ppo_runner.run)
     try:
         run_dir = runner(config, resume=args.resume)
     except (CheckpointMismatch, FileNotFoundError) as error:

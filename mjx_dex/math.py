@@ -110,3 +110,8 @@ def cube_rotation_quats() -> jax.Array:
     ]
     turns = [identity, quarter_z, quat_mul(quarter_z, quarter_z), quat_mul(quarter_z, quat_mul(quarter_z, quarter_z))]
     return jnp.stack([quat_mul(turn, face) for face in up_faces for turn in turns])
+
+
+def exponential_moving_average(previous: jax.Array, value: jax.Array, eta: float) -> jax.Array:
+    """Seed 004's action filter: a~_t = eta a_t + (1 - eta) a~_{t-1}."""
+    return eta * value + (1.0 - eta) * previous

@@ -18,6 +18,7 @@ import jax.numpy as jnp
 from brax.envs.base import Env, State, Wrapper
 from mujoco import mjx
 
+from mjx_dex.math import exponential_moving_average
 from mjx_dex.task import MjxTask
 
 DomainSampler = Callable[[jax.Array, mjx.Model], Mapping[str, jax.Array]]
@@ -83,7 +84,7 @@ class ActionEMA(Wrapper):
         return state.replace(info={**state.info, "filtered_action": jnp.zeros(self.env.action_size, jnp.float32)})
 
     def step(self, state: State, action: jax.Array) -> State:
-        filtered = self.eta * action + (1.0 - self.eta) * state.info["filtered_action"]
+        filtered = exponential_moving_average(state.info["filtered_action"], action, self.eta)
         next_state = self.env.step(state, filtered)
         return next_state.replace(info={**next_state.info, "filtered_action": filtered})
 

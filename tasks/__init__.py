@@ -10,10 +10,12 @@ from typing import Any, Callable
 from mjx_dex.config import ConfigError
 from mjx_dex.task import MjxTask
 from mjx_dex.tasks.hand_manipulate import HandManipulate, HandManipulateConfig
+from mjx_dex.tasks.kinesthetic_rotate import KinestheticRotate, KinestheticRotateConfig
 
 _REGISTRY: dict[str, tuple[Callable[[Any], MjxTask], type, dict[str, Any]]] = {
     "hand_block": (HandManipulate, HandManipulateConfig, {"object": "block"}),
     "hand_egg": (HandManipulate, HandManipulateConfig, {"object": "egg"}),
+    "kinesthetic_rotate": (KinestheticRotate, KinestheticRotateConfig, {}),
 }
 
 
@@ -52,4 +54,7 @@ def make(name: str, config: Any = None, **overrides: Any) -> MjxTask:
     return task_type(config)
 
 
-__all__ = ["make", "list_tasks", "default_config", "HandManipulate", "HandManipulateConfig"]
+__all__ = [
+    "make", "list_tasks", "default_config",
+    "HandManipulate", "HandManipulateConfig", "KinestheticRotate", "KinestheticRotateConfig",
+]  # fmt: skip

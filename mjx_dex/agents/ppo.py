@@ -567,20 +567,26 @@ class PPO:
         ended (``episode/return`` is the undiscounted return).
         """
         state = self.eval_env.reset(jax.random.split(rng, self.config.num_eval_envs))
-
-        def step(carry, _):
-            state, ended, final_metrics = carry
-            action = self.act(ts.params, ts.obs_stats, state.obs)
-            state = self.eval_env.step(state, action)
-            newly_ended = (state.done > 0) & ~ended
-            final_metrics = jax.tree.map(
-                lambda new, old: jnp.where(newly_ended, new, old), state.metrics, final_metrics
-            )
-            return (state, ended | newly_ended, final_metrics), None
-
-        initial = (state, jnp.zeros(self.config.num_eval_envs, bool), state.metrics)
-        (_, _, final_metrics), _ = jax.lax.scan(step, initial, None, length=self.episode_length)
+        final_metrics = final_episode_metrics(
+            self.eval_env, lambda obs: self.act(ts.params, ts.obs_stats, obs), state, self.episode_length
+        )
         return {f"eval/{k}": jnp.mean(v) for k, v in final_metrics.items()}
+
+
+def final_episode_metrics(env: Env, policy, state: State, episode_length: int) -> dict:
+    """Runs ``policy(obs) -> action`` from ``state`` for ``episode_length`` steps of a
+    non-resetting ``env``; returns each metric at the step its episode ended."""
+
+    def step(carry, _):
+        state, ended, final_metrics = carry
+        state = env.step(state, policy(state.obs))
+        newly_ended = (state.done > 0) & ~ended
+        final_metrics = jax.tree.map(lambda new, old: jnp.where(newly_ended, new, old), state.metrics, final_metrics)
+        return (state, ended | newly_ended, final_metrics), None
+
+    initial = (state, jnp.zeros(state.done.shape, bool), state.metrics)
+    (_, _, final_metrics), _ = jax.lax.scan(step, initial, None, length=episode_length)
+    return final_metrics
 
 
 def _episode_end_means(metrics: dict, episode_end: jax.Array) -> dict:

@@ -1,0 +1,259 @@
+"""Seed 004: proprioception vs + kinesthesia vs + kinesthesia with PCA on ``kinesthetic_rotate``.
+
+A ``KinestheticExperiment`` trains one PPO run per observation mode with the same
+budget on the training object set (``run.num_seeds`` seeds vmapped per run), written
+to ``EXPERIMENT_DIR/MODE``; ``--resume EXPERIMENT_DIR`` continues unfinished runs and
+skips finished ones. Every finished run is then evaluated on each object set of
+``eval_sets``: ``eval_rollouts`` deterministic-policy rollouts of one episode (5 s)
+per seed and set, the objects of the set assigned in turn (rollout i gets object
+i mod n, so each object gets the same share). ``generalisation.csv`` in each run
+directory holds every rollout; ``report.md`` holds the Table II analogue (mean ± std
+over all rollouts of all seeds of the number of successful goal orientations per
+rollout, as the seed reports), the per-seed means with 95% confidence intervals, the
+ratio of each mode to ``proprio`` beside the seed's, falls, and the plots.
+
+Modes: ``proprio`` (75 observations), ``proprio_kin`` (111: + the 36 stacked F/T
+differences), ``proprio_kin_pca`` (93: the agent's PCA encoder reduces the 36 values
+to ``ppo.pca_components`` = 18; ``mjx_dex.agents.ppo`` documents its fitting).
+"""
+
+import csv
+import dataclasses
+import datetime
+import json
+import os
+import time
+
+import jax
+import jax.numpy as jnp
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from mjx_dex import tasks  # noqa: E402
+from mjx_dex.agents.ppo import PPOConfig, final_episode_metrics  # noqa: E402
+from mjx_dex.checkpoint import Checkpointer  # noqa: E402
+from mjx_dex.config import check, to_dict  # noqa: E402
+from mjx_dex.experiments import ppo_runner, report  # noqa: E402
+from mjx_dex.experiments.configs import PPOExperiment, RunConfig  # noqa: E402
+from mjx_dex.tasks.kinesthetic_rotate import KINESTHETIC_SIZE, OBJECT_SETS, KinestheticRotateConfig  # noqa: E402
+from mjx_dex.wrappers import DivergenceGuard, EpisodeWrapper  # noqa: E402
+
+MODES = {"proprio": ("proprio", 0), "proprio_kin": ("proprio_kin", 0), "proprio_kin_pca": ("proprio_kin", KINESTHETIC_SIZE)}
+"""Mode -> (the task's observation, the agent's pca_input_size)."""
+
+SEED_004_TABLE_II = {
+    "proprio": {"train": 4.47, "unseen_mass": 3.29, "unseen_com": 2.90},
+    "proprio_kin": {"train": 5.01, "unseen_mass": 3.73, "unseen_com": 3.35},
+    "proprio_kin_pca": {"train": 6.78, "unseen_mass": 6.87, "unseen_com": 6.95},
+}
+"""Successful manipulations per 5 s rollout (means) in seed 004's Table II."""
+
+
+@dataclasses.dataclass(frozen=True)
+class KinestheticExperiment:
+    """Observation modes of seed 004 trained with one PPO budget and evaluated on object sets."""
+
+    name: str
+    task: KinestheticRotateConfig
+    ppo: PPOConfig
+    run: RunConfig
+    modes: tuple[str, ...] = tuple(MODES)
+    eval_sets: tuple[str, ...] = ("train", "unseen_mass", "unseen_com")
+    eval_rollouts: int = 500
+    """Evaluation rollouts per seed and object set (seed 004: 500)."""
+
+    def __post_init__(self):
+        check(len(self.modes) >= 1, "modes", "needs at least one mode")
+        for mode in self.modes:
+            check(mode in MODES, "modes", f"{mode!r} is not one of {list(MODES)}")
+        for name in self.eval_sets:
+            check(name in OBJECT_SETS, "eval_sets", f"{name!r} is not one of {list(OBJECT_SETS)}")
+        check(self.eval_rollouts >= 1, "eval_rollouts", f"must be >= 1, got {self.eval_rollouts}")
+
+    def runs(self) -> list[PPOExperiment]:
+        experiments = []
+        for mode in self.modes:
+            observation, pca_input_size = MODES[mode]
+            experiments.append(
+                PPOExperiment(
+                    name=f"{self.name}/{mode}",
+                    task_name="kinesthetic_rotate",
+                    task=dataclasses.replace(self.task, observation=observation),
+                    ppo=dataclasses.replace(self.ppo, pca_input_size=pca_input_size),
+                    run=self.run,
+                )
+            )
+        return experiments
+
+
+def run(config: KinestheticExperiment, resume: str | None = None) -> str:
+    """Trains every mode (resuming unfinished ones), evaluates finished ones; returns the directory."""
+    if resume:
+        experiment_dir = os.path.abspath(resume.rstrip("/"))
+    else:
+        stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S-%f")
+        experiment_dir = os.path.abspath(os.path.join(config.run.output_dir, config.name, stamp))
+        os.makedirs(experiment_dir)
+    with open(os.path.join(experiment_dir, "config.json"), "w") as f:
+        json.dump(to_dict(config), f, indent=2, sort_keys=True)
+    start = time.perf_counter()
+    for mode, experiment in zip(config.modes, config.runs()):
+        run_dir = os.path.join(experiment_dir, mode)
+        remaining = config.run.stop_after_s - (time.perf_counter() - start)
+        if config.run.stop_after_s > 0 and remaining <= 0:
+            break
+        if not (os.path.isdir(run_dir) and ppo_runner.is_complete(run_dir, experiment)):
+            if config.run.stop_after_s > 0:
+                experiment = dataclasses.replace(experiment, run=dataclasses.replace(experiment.run, stop_after_s=remaining))
+            if os.path.isdir(os.path.join(run_dir, "checkpoints")):
+                ppo_runner.run(experiment, resume=run_dir)
+            else:
+                ppo_runner.run(experiment, run_dir=run_dir)
+        if ppo_runner.is_complete(run_dir, experiment) and not os.path.exists(os.path.join(run_dir, "generalisation.csv")):
+            evaluate_run(experiment, run_dir, config.eval_sets, config.eval_rollouts)
+    write_report(experiment_dir, config)
+    return experiment_dir
+
+
+def evaluate_run(experiment: PPOExperiment, run_dir: str, eval_sets, rollouts: int) -> str:
+    """Evaluates a finished run's final policies on each object set; writes ``generalisation.csv``."""
+    trainer = ppo_runner.Trainer(experiment)
+    keys = ppo_runner.seed_keys(experiment)
+    checkpointer = Checkpointer(os.path.join(run_dir, "checkpoints"))
+    state = checkpointer.restore_state(jax.eval_shape(trainer.init, keys))
+    checkpointer.close()
+    agent, episode_length = trainer.agent, experiment.task.episode_length
+    base_task = tasks.make("kinesthetic_rotate", experiment.task)
+
+    def one_rollout(params, obs_stats, key, mass_kg, com_m):
+        env = EpisodeWrapper(DivergenceGuard(base_task.with_objects(mass_kg[None], com_m[None])), episode_length)
+        return final_episode_metrics(env, lambda obs: agent.act(params, obs_stats, obs), env.reset(key), episode_length)
+
+    evaluate = jax.jit(jax.vmap(jax.vmap(one_rollout, in_axes=(None, None, 0, 0, 0)), in_axes=(0, 0, 0, None, None)))
+    rows = []
+    for set_index, set_name in enumerate(eval_sets):
+        objects = OBJECT_SETS[set_name]
+        object_index = np.arange(rollouts) % len(objects)
+        mass_kg = jnp.array([objects[i][0] for i in object_index], jnp.float32)
+        com_m = jnp.array([objects[i][1] for i in object_index], jnp.float32)
+        set_key = jax.random.fold_in(jax.random.PRNGKey(experiment.run.seed + 2_000_003), set_index)
+        rollout_keys = jnp.stack([jax.random.split(jax.random.fold_in(set_key, s), rollouts) for s in range(len(keys))])
+        metrics = jax.device_get(evaluate(state.params, state.obs_stats, rollout_keys, mass_kg, com_m))
+        for seed in range(len(keys)):
+            for rollout in range(rollouts):
+                rows.append({
+                    "set": set_name, "seed": seed, "rollout": rollout, "object": int(object_index[rollout]),
+                    "mass_kg": float(mass_kg[rollout]), **{f"com_{a}_m": float(com_m[rollout, i]) for i, a in enumerate("xyz")},
+                    "successes": float(metrics["successes"][seed, rollout]), "fell": float(metrics["fell"][seed, rollout]),
+                    "return": float(metrics["episode/return"][seed, rollout]),
+                })  # fmt: skip
+    path = os.path.join(run_dir, "generalisation.csv")
+    with open(path, "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    return path
+
+
+def _read_generalisation(path: str) -> dict[str, dict[str, np.ndarray]]:
+    """set -> {"successes": (seeds, rollouts), "fell": (seeds, rollouts)}."""
+    with open(path, newline="") as f:
+        rows = list(csv.DictReader(f))
+    result = {}
+    for set_name in sorted({r["set"] for r in rows}):
+        chosen = [r for r in rows if r["set"] == set_name]
+        seeds = sorted({int(r["seed"]) for r in chosen})
+        result[set_name] = {
+            key: np.array([[float(r[key]) for r in chosen if int(r["seed"]) == s] for s in seeds]) for key in ("successes", "fell")
+        }
+    return result
+
+
+def write_report(experiment_dir: str, config: KinestheticExperiment) -> str:
+    results, curves = {}, {}
+    for mode in config.modes:
+        path = os.path.join(experiment_dir, mode, "generalisation.csv")
+        if os.path.exists(path):
+            results[mode] = _read_generalisation(path)
+        eval_path = os.path.join(experiment_dir, mode, "eval.csv")
+        if os.path.exists(eval_path):
+            curves[mode] = report.read_csv(eval_path)
+    ppo = config.ppo
+    lines = [
+        f"# {config.name}",
+        "",
+        f"Modes {', '.join(config.modes)} on kinesthetic_rotate (trained on the `{config.task.object_set}` set); "
+        f"{config.run.num_seeds} seeds each (base seed {config.run.seed}), {ppo.num_envs} envs x {ppo.unroll_length} "
+        f"steps x {ppo.num_iterations} iterations = {ppo.num_envs * ppo.unroll_length * ppo.num_iterations} env steps "
+        f"per seed; {config.eval_rollouts} evaluation rollouts per seed and set.",
+        "",
+    ]
+    if curves:
+        report.plot_comparison(curves, ["eval/successes", "eval/episode/return", "eval/fell"],
+                               os.path.join(experiment_dir, "training.png"), f"{config.name}: training set")  # fmt: skip
+        lines += ["![training curves](training.png)", ""]
+    if not results:
+        lines.append("No run has finished yet: no evaluation.")
+    else:
+        sets = [s for s in config.eval_sets if all(s in r for r in results.values())]
+        lines += [
+            "## Successful goal orientations per 5 s rollout (Table II analogue)",
+            "",
+            "Mean ± std over all rollouts of all seeds; in brackets, seed 004's mean.",
+            "",
+            "| mode | " + " | ".join(sets) + " |",
+            "| --- |" + " --- |" * len(sets),
+        ]
+        for mode, by_set in results.items():
+            cells = [f"{by_set[s]['successes'].mean():.2f} ± {by_set[s]['successes'].std():.2f} "
+                     f"({SEED_004_TABLE_II[mode][s]:.2f})" for s in sets]  # fmt: skip
+            lines.append(f"| {mode} | " + " | ".join(cells) + " |")
+        lines += ["", "Per-seed means, mean over seeds ± 95% confidence interval (Student t):", "",
+                  "| mode | " + " | ".join(sets) + " |", "| --- |" + " --- |" * len(sets)]  # fmt: skip
+        for mode, by_set in results.items():
+            cells = []
+            for s in sets:
+                mean, ci = report.mean_and_ci95(by_set[s]["successes"].mean(axis=1))
+                cells.append(report.format_mean_ci(mean, ci))
+            lines.append(f"| {mode} | " + " | ".join(cells) + " |")
+        if "proprio" in results:
+            lines += ["", "Ratio of mean successes to `proprio` (seed 004's ratio in brackets):", "",
+                      "| mode | " + " | ".join(sets) + " |", "| --- |" + " --- |" * len(sets)]  # fmt: skip
+            for mode, by_set in results.items():
+                cells = []
+                for s in sets:
+                    base = results["proprio"][s]["successes"].mean()
+                    ours = f"x{by_set[s]['successes'].mean() / base:.2f}" if base > 0 else "n/a (proprio 0)"
+                    cells.append(f"{ours} (x{SEED_004_TABLE_II[mode][s] / SEED_004_TABLE_II['proprio'][s]:.2f})")
+                lines.append(f"| {mode} | " + " | ".join(cells) + " |")
+        lines += ["", "Fraction of rollouts in which the object fell:", "",
+                  "| mode | " + " | ".join(sets) + " |", "| --- |" + " --- |" * len(sets)]  # fmt: skip
+        for mode, by_set in results.items():
+            lines.append(f"| {mode} | " + " | ".join(f"{by_set[s]['fell'].mean():.3f}" for s in sets) + " |")
+        _plot_bars(results, sets, os.path.join(experiment_dir, "successes.png"), config.name)
+        lines += ["", "![successes per rollout](successes.png)", ""]
+    path = os.path.join(experiment_dir, "report.md")
+    with open(path, "w") as f:
+        f.write("\n".join(lines) + "\n")
+    return path
+
+
+def _plot_bars(results, sets, path: str, title: str) -> None:
+    """Grouped bars: successes per rollout (mean, std error bars) per set and mode."""
+    figure, axis = plt.subplots(figsize=(1.8 + 2.2 * len(sets), 3.6))
+    width = 0.8 / len(results)
+    for i, (mode, by_set) in enumerate(results.items()):
+        means = [by_set[s]["successes"].mean() for s in sets]
+        stds = [by_set[s]["successes"].std() for s in sets]
+        axis.bar(np.arange(len(sets)) + (i - (len(results) - 1) / 2) * width, means, width, yerr=stds, capsize=3, label=mode)
+    axis.set_xticks(np.arange(len(sets)), sets)
+    axis.set_ylabel("successful rotations per 5 s rollout")
+    axis.set_title(title)
+    axis.legend()
+    axis.grid(alpha=0.3, axis="y")
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
