@@ -1,4 +1,4 @@
-"""Throughput of hand_block: bare mjx.step vs the wrapped task, and PPO training steps/s.
+"""Throughput of a task (default hand_block): bare mjx.step vs the wrapped task, and PPO training steps/s.
 
     python benchmarks/hand_throughput.py --num-envs 4096 --ppo-envs 4096,8192 --out results.json
 
@@ -19,6 +19,7 @@ import statistics
 import time
 
 import jax
+import mujoco
 from mujoco import mjx
 
 from mjx_dex import tasks
@@ -107,16 +108,17 @@ def main() -> None:
     parser.add_argument("--ppo-envs", default="4096,8192", help="comma-separated; empty to skip PPO")
     parser.add_argument("--unroll-length", type=int, default=16)
     parser.add_argument("--ppo-iterations", type=int, default=5)
-    parser.add_argument("--jacobian", default="sparse", choices=["sparse", "dense"])
+    parser.add_argument("--jacobian", default=None, choices=["sparse", "dense"], help="hand tasks: override the jacobian")
     parser.add_argument("--agents", default="ppo", help="comma-separated agent variants to train (ppo, single_composite, multi_critic)")
     parser.add_argument("--skip-env", action="store_true", help="skip the env-step measurements")
     parser.add_argument("--out", default=None, help="write the results as JSON here")
     args = parser.parse_args()
 
-    task = tasks.make(args.task, jacobian=args.jacobian)
-    results = {"device": str(jax.devices()[0].device_kind), "jax": jax.__version__, "task": args.task, "jacobian": args.jacobian}
+    task = tasks.make(args.task, **({"jacobian": args.jacobian} if args.jacobian else {}))
+    jacobian = mujoco.mjtJacobian(task.mj_model.opt.jacobian).name.removeprefix("mjJAC_").lower()
+    results = {"device": str(jax.devices()[0].device_kind), "jax": jax.__version__, "task": args.task, "jacobian": jacobian}
     lines = [
-        f"device: {results['device']}, jax {results['jax']}, task {args.task}, jacobian {args.jacobian}",
+        f"device: {results['device']}, jax {results['jax']}, task {args.task}, jacobian {jacobian}",
         "| measure | envs | env steps/s |",
         "| --- | --- | --- |",
     ]

@@ -1,0 +1,70 @@
+"""The kinesthetic experiment (seed 004) at smoke size: three observation modes, three object sets."""
+
+import csv
+import os
+
+import jax
+import numpy as np
+import pytest
+
+from mjx_dex.checkpoint import Checkpointer
+from mjx_dex.experiments import configs, ppo_runner
+from mjx_dex.experiments.run import main
+from mjx_dex.tasks.kinesthetic_rotate import OBJECT_SETS
+
+MODES = ("proprio", "proprio_kin", "proprio_kin_pca")
+
+
+@pytest.fixture(scope="module")
+def experiment_dir(tmp_path_factory):
+    output = tmp_path_factory.mktemp("kinesthetic")
+    assert main(["kinesthetic", "--smoke", "--run.output_dir", str(output), "--run.progress", "false"]) == 0
+    (stamp,) = os.listdir(output / "kinesthetic")
+    return output / "kinesthetic" / stamp
+
+
+def test_every_mode_is_evaluated_on_every_set_with_objects_in_turn(experiment_dir):
+    config = configs.smoke(configs.kinesthetic())
+    for mode in MODES:
+        with open(experiment_dir / mode / "generalisation.csv") as f:
+            rows = list(csv.DictReader(f))
+        for set_name in config.eval_sets:
+            chosen = [r for r in rows if r["set"] == set_name]
+            assert len(chosen) == config.eval_rollouts * config.run.num_seeds
+            objects = OBJECT_SETS[set_name]
+            for r in chosen:
+                mass_kg, com_m = objects[int(r["object"]) % len(objects)]
+                assert int(r["object"]) == int(r["rollout"]) % len(objects)
+                assert float(r["mass_kg"]) == pytest.approx(mass_kg)
+                assert [float(r[f"com_{a}_m"]) for a in "xyz"] == pytest.approx(list(com_m), abs=1e-7)
+                assert 0 <= float(r["successes"]) and float(r["fell"]) in (0.0, 1.0)
+
+
+def test_only_the_pca_mode_carries_a_fitted_encoder_and_parameters_are_finite(experiment_dir):
+    for experiment in configs.smoke(configs.kinesthetic()).runs():
+        mode = experiment.name.rsplit("/", 1)[-1]
+        like = jax.eval_shape(ppo_runner.Trainer(experiment).init, ppo_runner.seed_keys(experiment))
+        state = Checkpointer(str(experiment_dir / mode / "checkpoints")).restore_state(like)
+        assert ("obs_encoder" in state.params) == (mode == "proprio_kin_pca")
+        if mode == "proprio_kin_pca":
+            components = np.asarray(state.params["obs_encoder"]["components"])[0]
+            assert components.shape == (36, 18)
+            np.testing.assert_allclose(components.T @ components, np.eye(18), atol=1e-4)
+            # the networks read the 75 proprioceptive values and the 18-value code
+            assert state.params["policy"]["params"]["MLP_0"]["Dense_0"]["kernel"].shape[1] == 75 + 18
+        assert all(np.all(np.isfinite(leaf)) for leaf in jax.tree.leaves(state.params))
+
+
+def test_report_has_the_table_ii_analogue_ratios_and_plots(experiment_dir):
+    report = (experiment_dir / "report.md").read_text()
+    assert "Table II analogue" in report and "Ratio of mean successes to `proprio`" in report
+    for mode in MODES:
+        assert report.count(f"| {mode} |") == 4
+    assert "(x2.40)" in report  # the seed's unseen-CoM ratio for PCA, beside ours
+    assert (experiment_dir / "successes.png").exists() and (experiment_dir / "training.png").exists()
+
+
+def test_resume_of_a_finished_experiment_trains_nothing_and_keeps_the_evaluation(experiment_dir):
+    before = {m: (experiment_dir / m / "generalisation.csv").stat().st_mtime_ns for m in MODES}
+    assert main(["kinesthetic", "--smoke", "--resume", str(experiment_dir), "--run.progress", "false"]) == 0
+    assert {m: (experiment_dir / m / "generalisation.csv").stat().st_mtime_ns for m in MODES} == before
