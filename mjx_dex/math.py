@@ -57,6 +57,27 @@ def quat_to_matrix(q: jax.Array) -> jax.Array:
     )
 
 
+def quat_from_matrix(matrix: jax.Array) -> jax.Array:
+    """Unit quaternion (w >= 0) of a rotation matrix (..., 3, 3) (Shepperd's method:
+    the branch with the largest of 1 + trace, 1 + 2 m_ii - trace, for stability)."""
+    m = matrix
+    trace = m[..., 0, 0] + m[..., 1, 1] + m[..., 2, 2]
+    candidates = jnp.stack(
+        [
+            jnp.stack([1 + trace, m[..., 2, 1] - m[..., 1, 2], m[..., 0, 2] - m[..., 2, 0], m[..., 1, 0] - m[..., 0, 1]], -1),
+            jnp.stack([m[..., 2, 1] - m[..., 1, 2], 1 + 2 * m[..., 0, 0] - trace, m[..., 0, 1] + m[..., 1, 0], m[..., 0, 2] + m[..., 2, 0]], -1),
+            jnp.stack([m[..., 0, 2] - m[..., 2, 0], m[..., 0, 1] + m[..., 1, 0], 1 + 2 * m[..., 1, 1] - trace, m[..., 1, 2] + m[..., 2, 1]], -1),
+            jnp.stack([m[..., 1, 0] - m[..., 0, 1], m[..., 0, 2] + m[..., 2, 0], m[..., 1, 2] + m[..., 2, 1], 1 + 2 * m[..., 2, 2] - trace], -1),
+        ],
+        axis=-2,
+    )  # row k has 4 q_k q (up to the common factor); choose the row with the largest q_k
+    diagonal = jnp.stack([1 + trace, 1 + 2 * m[..., 0, 0] - trace, 1 + 2 * m[..., 1, 1] - trace, 1 + 2 * m[..., 2, 2] - trace], -1)
+    best = jnp.argmax(diagonal, axis=-1)
+    q = jnp.take_along_axis(candidates, best[..., None, None], axis=-2)[..., 0, :]
+    q = quat_normalize(q)
+    return jnp.where(q[..., :1] < 0, -q, q)
+
+
 def relative_rotation(q_from: jax.Array, q_to: jax.Array) -> jax.Array:
     """The rotation r with q_to = q_from * r, i.e. r = q_from^-1 q_to (body frame of q_from)."""
     return quat_mul(quat_conjugate(q_from), q_to)

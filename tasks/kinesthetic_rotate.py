@@ -38,7 +38,9 @@ quaternions (4 x 4), previous joint target q~_t (16): 75 values (the seed's
 three-axis reading of each finger's base sensor: the force along the link (Fz, N,
 times ``force_scale_per_n``) and the two bending torques (Tx, Ty, N m, times
 ``torque_scale_per_nm``), of the last physics substep; Delta o_t = o_t - o_{t-1} is
-clipped to +-``kinesthetic_clip`` (the seed's o_t in [-1.5, 1.5]^12). The PCA
+clipped to +-``kinesthetic_clip`` (the seed's o_t in [-1.5, 1.5]^12). The reset
+computes kinematics only (the training stack draws a fresh reset every step, so its
+cost counts), hence no forces: Delta o_1 = 0. The PCA
 variant (36 -> 18) is the agent's: ``PPOConfig.pca_input_size = 36``.
 ``"privileged_state"`` (137) = the proprio_kin state, hand joint velocities (16),
 object linear and angular velocity (6), object mass (kg) and CoM offset (m, 3).
@@ -188,8 +190,7 @@ class KinestheticRotate(MjxTask):
             [[sensor(f"{f}_force", 2), sensor(f"{f}_torque", 0), sensor(f"{f}_torque", 1)] for f in FINGERS]
         ).reshape(-1)
         self._ft_scale = jnp.tile(jnp.array([config.force_scale_per_n, config.torque_scale_per_nm, config.torque_scale_per_nm]), len(FINGERS))
-        self._tip_pos_adr = jnp.array([[sensor(f"{f}_tip_pos", i) for i in range(3)] for f in FINGERS])
-        self._tip_quat_adr = jnp.array([[sensor(f"{f}_tip_quat", i) for i in range(4)] for f in FINGERS])
+        self._tip_sites = jnp.array([self.name_to_id(obj.mjOBJ_SITE, f"{f}_tip") for f in FINGERS])
 
         key_id = self.name_to_id(obj.mjOBJ_KEY, "grasp")
         self._key_qpos = jnp.array(mj_model.key_qpos[key_id])
@@ -252,7 +253,7 @@ class KinestheticRotate(MjxTask):
         index = jax.random.randint(object_rng, (), 0, len(self._set_mass_kg))
         mass_kg, com_m = self._set_mass_kg[index], self._set_com_m[index]
         data = self._init_data.replace(qpos=qpos, qvel=jnp.zeros(self.mjx_model.nv), ctrl=self._key_ctrl)
-        data = mjx.forward(self.object_model(mass_kg, com_m), data)
+        data = mjx.kinematics(self.mjx_model, data)
         zero = jnp.zeros((), jnp.float32)
         info = {
             "rng": next_rng,
@@ -260,8 +261,9 @@ class KinestheticRotate(MjxTask):
             "goal_quat": self._next_goal(goal_rng, object_quat),
             "target": self._key_ctrl,
             "filtered_action": jnp.zeros(NUM_ACTUATORS, jnp.float32),
-            "kinesthetic": self._kinesthetic(data),
+            "kinesthetic": jnp.zeros(len(FINGERS) * 3, jnp.float32),
             "kinesthetic_history": jnp.zeros(KINESTHETIC_SIZE, jnp.float32),
+            "kinesthetic_valid": zero,
             "successes": zero,
             "rewards": {name: zero for name in ("rotation", "fall", "table_contact", "velocity", "distance", "goal")},
         }
@@ -278,7 +280,7 @@ class KinestheticRotate(MjxTask):
         data = self.with_model(model).simulate(state.pipeline_state, target, cfg.n_substeps)
 
         kinesthetic = self._kinesthetic(data)
-        change = jnp.clip(kinesthetic - info["kinesthetic"], -cfg.kinesthetic_clip, cfg.kinesthetic_clip)
+        change = info["kinesthetic_valid"] * jnp.clip(kinesthetic - info["kinesthetic"], -cfg.kinesthetic_clip, cfg.kinesthetic_clip)
         history = jnp.concatenate([change, info["kinesthetic_history"][: -change.shape[0]]])
         measures = self._measures(data, info["goal_quat"])
         reached = measures["orientation_error_rad"] < cfg.rotation_threshold_rad
@@ -308,6 +310,7 @@ class KinestheticRotate(MjxTask):
             "filtered_action": filtered,
             "kinesthetic": kinesthetic,
             "kinesthetic_history": history,
+            "kinesthetic_valid": jnp.ones((), jnp.float32),
             "successes": info["successes"] + reached,
             "rewards": rewards,
         }
@@ -362,8 +365,8 @@ class KinestheticRotate(MjxTask):
 
     def _observations(self, data: mjx.Data, measures, info) -> dict[str, jax.Array]:
         quat, goal_quat = measures["object_quat"], info["goal_quat"]
-        tips = (data.sensordata[self._tip_pos_adr] - self._palm_center).reshape(-1)
-        tip_quats = data.sensordata[self._tip_quat_adr].reshape(-1)
+        tips = (data.site_xpos[self._tip_sites] - self._palm_center).reshape(-1)
+        tip_quats = qmath.quat_from_matrix(data.site_xmat[self._tip_sites]).reshape(-1)
         proprio = jnp.concatenate([
             data.qpos[self._hand_qpos_adr],
             measures["object_position"] - self._start_position,

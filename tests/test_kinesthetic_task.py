@@ -137,3 +137,5 @@ def test_the_com_offset_changes_the_force_torque_readings(rollout):
     kinesthetic_obs = records["obs"]["state"][..., PROPRIO_SIZE:]
     np.testing.assert_allclose(kinesthetic_obs[:, 1:, :12], np.clip(np.diff(records["kinesthetic"], axis=1), -1.5, 1.5), atol=1e-5)
     np.testing.assert_allclose(kinesthetic_obs[:, 1:, 12:24], kinesthetic_obs[:, :-1, :12], atol=1e-6)
+    # the reset computes no forces, so the first difference is zero rather than a spike
+    np.testing.assert_array_equal(kinesthetic_obs[:, 0], 0.0)

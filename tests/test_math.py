@@ -84,3 +84,15 @@ def test_cube_rotations_are_the_24_axis_aligned_orientations():
     np.testing.assert_allclose(np.abs(matrices).sum(axis=-1), 1.0, atol=1e-5)  # signed permutations
     np.testing.assert_allclose(np.linalg.det(matrices), 1.0, atol=1e-5)
     assert len({tuple(np.round(m, 3).ravel()) for m in matrices}) == 24
+
+
+def test_quat_from_matrix_matches_scipy_including_half_turns(quats):
+    a, _ = quats
+    half_turns = from_scipy(Rotation.from_rotvec(np.pi * np.eye(3)))  # trace -1: the w-branch is unusable
+    rotations = np.concatenate([a, half_turns, [[1.0, 0, 0, 0]]]).astype(np.float32)
+    ours = np.asarray(qmath.quat_from_matrix(jnp.asarray(to_scipy(rotations).as_matrix(), jnp.float32)))
+    expected = from_scipy(to_scipy(rotations))
+    expected = np.where(expected[:, :1] < 0, -expected, expected)
+    np.testing.assert_allclose(np.abs(np.sum(ours * expected, axis=-1)), 1.0, atol=1e-5)
+    np.testing.assert_allclose(to_scipy(ours).as_matrix(), to_scipy(rotations).as_matrix(), atol=1e-5)
+    assert np.all(ours[:, 0] >= 0)
