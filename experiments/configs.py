@@ -28,12 +28,15 @@ class RunConfig:
     """Show a progress bar."""
     stop_after_s: float = 0.0
     """If > 0: checkpoint and stop once this many seconds have passed (continue with --resume)."""
+    num_devices: int = 0
+    """Devices the environments are split over (``--devices``); 0: all of them."""
 
     def __post_init__(self):
         check(self.num_seeds >= 1, "num_seeds", f"must be >= 1, got {self.num_seeds}")
         check(self.eval_every >= 1, "eval_every", f"must be >= 1, got {self.eval_every}")
         check(self.checkpoint_every >= 1, "checkpoint_every", f"must be >= 1, got {self.checkpoint_every}")
         check(self.stop_after_s >= 0, "stop_after_s", f"must be >= 0, got {self.stop_after_s}")
+        check(self.num_devices >= 0, "num_devices", f"must be >= 0 (0: all devices), got {self.num_devices}")
 
 
 @dataclasses.dataclass(frozen=True)

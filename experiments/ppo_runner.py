@@ -1,7 +1,8 @@
 """Runs a ``PPOExperiment``: jitted iterations, evaluation, logs, checkpoints, report.
 
 Seeds are trained together: the TrainState carries a leading seed axis and the
-iteration is ``jit(vmap(PPO.iteration))``, so 1..N seeds share one compilation.
+iteration is ``jit(vmap(PPO.iteration))``, so 1..N seeds share one compilation. The
+environments are split over ``run.num_devices`` devices (``mjx_dex.sharding``).
 Everything the next iteration needs is in the TrainState, and evaluation keys are
 derived from (seed, iteration), so a run resumed from a checkpoint continues exactly
 as the uninterrupted run would.
@@ -22,12 +23,13 @@ from mjx_dex import tasks
 from mjx_dex.agents.ppo import PPO, TrainState, make_envs
 from mjx_dex.checkpoint import Checkpointer, check_compatible
 from mjx_dex.config import to_dict
+from mjx_dex.sharding import DataParallel, make_mesh
 from mjx_dex.experiments import report
 
 # Config fields that may change when resuming (how long and how the run is recorded).
 RESUMABLE_FIELDS = {
     "ppo": ("num_iterations",),
-    "run": ("eval_every", "checkpoint_every", "output_dir", "progress", "stop_after_s"),
+    "run": ("eval_every", "checkpoint_every", "output_dir", "progress", "stop_after_s", "num_devices"),
 }
 
 
@@ -55,9 +57,8 @@ class Trainer:
     def __init__(self, config):
         self.config = config
         self.agent = build_agent(config)
-        self.init = jax.jit(jax.vmap(self.agent.init))
-        self.iteration = jax.jit(jax.vmap(self.agent.iteration))
-        self.evaluate = jax.jit(jax.vmap(self.agent.evaluate))
+        parallel = DataParallel(self.agent, make_mesh(config.run.num_devices))
+        self.init, self.iteration, self.evaluate = parallel.init, parallel.iteration, parallel.evaluate
 
     def eval_keys(self, iteration: int) -> jax.Array:
         base = jax.random.PRNGKey(self.config.run.seed + 1_000_003)

@@ -45,7 +45,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--smoke", action="store_true", help="tiny budget (seconds), for tests")
     parser.add_argument("--resume", metavar="RUN_DIR", help="continue the run in RUN_DIR from its last checkpoint")
     parser.add_argument("--show-config", action="store_true", help="print the resolved config's fields and exit")
+    parser.add_argument("--devices", type=int, metavar="N", help="split the environments over N devices (default: all)")
     args, rest = parser.parse_known_args(argv)
+    if args.devices is not None:
+        rest = [*rest, "--run.num_devices", str(args.devices)]
     if args.list:
         for name in sorted(configs.EXPERIMENTS):
             print(f"{name}: {configs.EXPERIMENTS[name].__doc__.strip().splitlines()[0]}")
@@ -65,7 +68,7 @@ def main(argv: list[str] | None = None) -> int:
     runner = runners.get(type(config), ppo_runner.run)
     try:
         run_dir = runner(config, resume=args.resume)
-    except (CheckpointMismatch, FileNotFoundError) as error:
+    except (CheckpointMismatch, FileNotFoundError, ConfigError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
     print(f"run directory: {run_dir}\nreport: {os.path.join(run_dir, 'report.md')}")

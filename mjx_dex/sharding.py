@@ -1,0 +1,84 @@
+"""Data parallelism over the local (or, after ``jax.distributed.initialize``, global) devices.
+
+One code path for 1..N devices: the training environments are split over a 1-D
+device mesh (axis ``"envs"``), everything else (parameters, optimiser state,
+normaliser statistics, RNG) is replicated, and the unchanged jitted PPO iteration is
+compiled with these shardings. XLA's SPMD partitioner then runs each device's share
+of the rollout locally and inserts the collectives the maths needs: the loss and
+gradient means over a minibatch, the normaliser's batch statistics and the advantage
+normalisation become all-reduces over devices (NCCL on GPUs). The result is the
+single-device computation, not an approximation of it (equal up to float
+reassociation); the price is that each epoch's global minibatch shuffle moves
+transitions between devices.
+
+Across hosts: call ``jax.distributed.initialize()`` on every host before building the
+trainer; ``jax.devices()`` is then the global device list and the mesh spans hosts.
+"""
+
+import jax
+import numpy as np
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+from mjx_dex.config import check
+
+ENV_AXIS = "envs"
+
+
+def make_mesh(num_devices: int = 0) -> Mesh:
+    """A 1-D mesh over the first ``num_devices`` devices (0: all of them)."""
+    devices = jax.devices()
+    check(
+        0 <= num_devices <= len(devices),
+        "run.num_devices",
+        f"{num_devices} requested, {len(devices)} {devices[0].platform} device(s) available",
+    )
+    return Mesh(np.array(devices[: num_devices or len(devices)]), (ENV_AXIS,))
+
+
+def check_divisible(num_envs: int, mesh: Mesh, field: str = "num_envs") -> None:
+    size = mesh.devices.size
+    check(num_envs % size == 0, field, f"{num_envs} environments do not split evenly over {size} devices")
+
+
+def train_state_shardings(abstract_state, mesh: Mesh, env_axis: int):
+    """Shardings for a TrainState: env-batched leaves split along ``env_axis``, the rest replicated.
+
+    Env-batched leaves are those of ``env_state`` and the curiosity model's per-env
+    running return (``curiosity.running_return``).
+    """
+    replicated = NamedSharding(mesh, PartitionSpec())
+    split = NamedSharding(mesh, PartitionSpec(*([None] * env_axis), ENV_AXIS))
+
+    def per_env(leaf):
+        return split if leaf.ndim > env_axis else replicated
+
+    shardings = jax.tree.map(lambda _: replicated, abstract_state)
+    shardings = shardings.replace(env_state=jax.tree.map(per_env, abstract_state.env_state))
+    if abstract_state.curiosity is not None:
+        curiosity = shardings.curiosity.replace(running_return=per_env(abstract_state.curiosity.running_return))
+        shardings = shardings.replace(curiosity=curiosity)
+    return shardings
+
+
+def replicated(mesh: Mesh) -> NamedSharding:
+    return NamedSharding(mesh, PartitionSpec())
+
+
+class DataParallel:
+    """Jitted ``init``, ``iteration`` and ``evaluate`` of a PPO agent, vmapped over seeds and
+    data-parallel over ``mesh`` (the train state's env axis is axis 1, after the seed axis)."""
+
+    def __init__(self, agent, mesh: Mesh):
+        check_divisible(agent.config.num_envs, mesh, "ppo.num_envs")
+        self.mesh = mesh
+
+        def constrain(state):
+            return jax.lax.with_sharding_constraint(state, train_state_shardings(state, mesh, env_axis=1))
+
+        def iteration(state):
+            state, metrics = jax.vmap(agent.iteration)(state)
+            return constrain(state), metrics
+
+        self.init = jax.jit(lambda keys: constrain(jax.vmap(agent.init)(keys)))
+        self.iteration = jax.jit(iteration)
+        self.evaluate = jax.jit(jax.vmap(agent.evaluate))
