@@ -107,7 +107,7 @@ def kinesthetic():
         name="kinesthetic",
         task=default_config("kinesthetic_rotate"),
         ppo=PPOConfig(
-            num_envs=4096, unroll_length=16, num_iterations=100, num_minibatches=8, num_epochs=4,
+            num_envs=4096, unroll_length=16, num_iterations=200, num_minibatches=8, num_epochs=4,
             value_obs_key="state", num_eval_envs=64,
         ),  # fmt: skip
         run=RunConfig(num_seeds=3, eval_every=25, checkpoint_every=25),
