@@ -14,6 +14,22 @@ jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
 jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
 
 
+# Files whose module fixtures compile whole experiments, longest first. Collected
+# first so that pytest-xdist (--dist loadfile, no reordering by test count) starts
+# them on different workers and fills in with the short files.
+SLOW_FILES_FIRST = (
+    "test_kinesthetic_experiment.py", "test_marl.py", "test_runs.py", "test_brax_compat.py", "test_notebooks.py",
+)  # fmt: skip
+
+
+def pytest_collection_modifyitems(items):
+    def rank(item):
+        name = item.path.name
+        return SLOW_FILES_FIRST.index(name) if name in SLOW_FILES_FIRST else len(SLOW_FILES_FIRST)
+
+    items.sort(key=rank)
+
+
 @pytest.fixture(scope="session")
 def hand_block():
     from mjx_dex import tasks
