@@ -9,13 +9,11 @@ confidence interval over seeds) and a final table.
 """
 
 import dataclasses
-import datetime
-import json
 import os
 import time
 
 from mjx_dex.agents.ppo import PPOConfig, agent_variant
-from mjx_dex.config import check, to_dict
+from mjx_dex.config import check
 from mjx_dex.experiments import ppo_runner, report
 from mjx_dex.experiments.configs import PPOExperiment, RunConfig
 from mjx_dex.tasks import default_config, list_tasks
@@ -64,28 +62,14 @@ class ComparisonExperiment:
 
 def run(config: ComparisonExperiment, resume: str | None = None) -> str:
     """Trains every (task, agent) run, resuming unfinished ones; returns the comparison directory."""
-    if resume:
-        comparison_dir = os.path.abspath(resume.rstrip("/"))
-    else:
-        stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S-%f")
-        comparison_dir = os.path.abspath(os.path.join(config.run.output_dir, config.name, stamp))
-        os.makedirs(comparison_dir)
-    with open(os.path.join(comparison_dir, "config.json"), "w") as f:
-        json.dump(to_dict(config), f, indent=2, sort_keys=True)
+    comparison_dir = ppo_runner.open_experiment_dir(config, resume)
     start = time.perf_counter()
     for experiment in config.runs():
         run_dir = os.path.join(comparison_dir, experiment.task_name, experiment.name.rsplit("/", 1)[-1])
-        if os.path.isdir(run_dir) and ppo_runner.is_complete(run_dir, experiment):
-            continue
         remaining = config.run.stop_after_s - (time.perf_counter() - start)
         if config.run.stop_after_s > 0 and remaining <= 0:
             break
-        if config.run.stop_after_s > 0:
-            experiment = dataclasses.replace(experiment, run=dataclasses.replace(experiment.run, stop_after_s=remaining))
-        if os.path.isdir(os.path.join(run_dir, "checkpoints")):
-            ppo_runner.run(experiment, resume=run_dir)
-        else:
-            ppo_runner.run(experiment, run_dir=run_dir)
+        ppo_runner.train_unless_complete(experiment, run_dir, remaining if config.run.stop_after_s > 0 else 0.0)
     write_report(comparison_dir, config)
     return comparison_dir
 

@@ -19,27 +19,21 @@ to ``ppo.pca_components`` = 18; ``mjx_dex.agents.ppo`` documents its fitting).
 
 import csv
 import dataclasses
-import datetime
-import json
 import os
 import time
 
 import jax
 import jax.numpy as jnp
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from mjx_dex import tasks  # noqa: E402
-from mjx_dex.agents.ppo import PPOConfig, final_episode_metrics  # noqa: E402
-from mjx_dex.checkpoint import Checkpointer  # noqa: E402
-from mjx_dex.config import check, to_dict  # noqa: E402
-from mjx_dex.experiments import ppo_runner, report  # noqa: E402
-from mjx_dex.experiments.configs import PPOExperiment, RunConfig  # noqa: E402
-from mjx_dex.tasks.kinesthetic_rotate import KINESTHETIC_SIZE, OBJECT_SETS, KinestheticRotateConfig  # noqa: E402
-from mjx_dex.wrappers import DivergenceGuard, EpisodeWrapper  # noqa: E402
+from mjx_dex import tasks
+from mjx_dex.agents.ppo import PPOConfig, final_episode_metrics
+from mjx_dex.checkpoint import Checkpointer
+from mjx_dex.config import check
+from mjx_dex.experiments import ppo_runner, report
+from mjx_dex.experiments.configs import PPOExperiment, RunConfig
+from mjx_dex.tasks.kinesthetic_rotate import KINESTHETIC_SIZE, OBJECT_SETS, KinestheticRotateConfig
+from mjx_dex.wrappers import DivergenceGuard, EpisodeWrapper
 
 MODES = {"proprio": ("proprio", 0), "proprio_kin": ("proprio_kin", 0), "proprio_kin_pca": ("proprio_kin", KINESTHETIC_SIZE)}
 """Mode -> (the task's observation, the agent's pca_input_size)."""
@@ -91,27 +85,14 @@ class KinestheticExperiment:
 
 def run(config: KinestheticExperiment, resume: str | None = None) -> str:
     """Trains every mode (resuming unfinished ones), evaluates finished ones; returns the directory."""
-    if resume:
-        experiment_dir = os.path.abspath(resume.rstrip("/"))
-    else:
-        stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S-%f")
-        experiment_dir = os.path.abspath(os.path.join(config.run.output_dir, config.name, stamp))
-        os.makedirs(experiment_dir)
-    with open(os.path.join(experiment_dir, "config.json"), "w") as f:
-        json.dump(to_dict(config), f, indent=2, sort_keys=True)
+    experiment_dir = ppo_runner.open_experiment_dir(config, resume)
     start = time.perf_counter()
     for mode, experiment in zip(config.modes, config.runs()):
         run_dir = os.path.join(experiment_dir, mode)
         remaining = config.run.stop_after_s - (time.perf_counter() - start)
         if config.run.stop_after_s > 0 and remaining <= 0:
             break
-        if not (os.path.isdir(run_dir) and ppo_runner.is_complete(run_dir, experiment)):
-            if config.run.stop_after_s > 0:
-                experiment = dataclasses.replace(experiment, run=dataclasses.replace(experiment.run, stop_after_s=remaining))
-            if os.path.isdir(os.path.join(run_dir, "checkpoints")):
-                ppo_runner.run(experiment, resume=run_dir)
-            else:
-                ppo_runner.run(experiment, run_dir=run_dir)
+        ppo_runner.train_unless_complete(experiment, run_dir, remaining if config.run.stop_after_s > 0 else 0.0)
         if ppo_runner.is_complete(run_dir, experiment) and not os.path.exists(os.path.join(run_dir, "generalisation.csv")):
             evaluate_run(experiment, run_dir, config.eval_sets, config.eval_rollouts)
     write_report(experiment_dir, config)
@@ -233,27 +214,11 @@ def write_report(experiment_dir: str, config: KinestheticExperiment) -> str:
                   "| mode | " + " | ".join(sets) + " |", "| --- |" + " --- |" * len(sets)]  # fmt: skip
         for mode, by_set in results.items():
             lines.append(f"| {mode} | " + " | ".join(f"{by_set[s]['fell'].mean():.3f}" for s in sets) + " |")
-        _plot_bars(results, sets, os.path.join(experiment_dir, "successes.png"), config.name)
+        bars = {mode: {s: by_set[s]["successes"] for s in sets} for mode, by_set in results.items()}
+        report.plot_bars(bars, os.path.join(experiment_dir, "successes.png"), config.name,
+                         "successful rotations per 5 s rollout")  # fmt: skip
         lines += ["", "![successes per rollout](successes.png)", ""]
     path = os.path.join(experiment_dir, "report.md")
     with open(path, "w") as f:
         f.write("\n".join(lines) + "\n")
     return path
-
-
-def _plot_bars(results, sets, path: str, title: str) -> None:
-    """Grouped bars: successes per rollout (mean, std error bars) per set and mode."""
-    figure, axis = plt.subplots(figsize=(1.8 + 2.2 * len(sets), 3.6))
-    width = 0.8 / len(results)
-    for i, (mode, by_set) in enumerate(results.items()):
-        means = [by_set[s]["successes"].mean() for s in sets]
-        stds = [by_set[s]["successes"].std() for s in sets]
-        axis.bar(np.arange(len(sets)) + (i - (len(results) - 1) / 2) * width, means, width, yerr=stds, capsize=3, label=mode)
-    axis.set_xticks(np.arange(len(sets)), sets)
-    axis.set_ylabel("successful rotations per 5 s rollout")
-    axis.set_title(title)
-    axis.legend()
-    axis.grid(alpha=0.3, axis="y")
-    figure.tight_layout()
-    figure.savefig(path, dpi=110)
-    plt.close(figure)

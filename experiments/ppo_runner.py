@@ -9,6 +9,7 @@ as the uninterrupted run would.
 """
 
 import csv
+import dataclasses
 import datetime
 import json
 import os
@@ -97,6 +98,35 @@ def _per_seed_rows(iteration: int, env_steps: int, metrics: dict) -> list[dict]:
     ]
 
 
+def new_run_dir(output_dir: str, name: str) -> str:
+    """A fresh, timestamped ``output_dir/name/TIMESTAMP`` directory."""
+    stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S-%f")
+    run_dir = os.path.abspath(os.path.join(output_dir, name, stamp))
+    os.makedirs(run_dir)
+    return run_dir
+
+
+def open_experiment_dir(config, resume: str | None) -> str:
+    """The directory of a multi-run experiment (``resume``'s, or a new one) with its config.json written."""
+    experiment_dir = os.path.abspath(resume.rstrip("/")) if resume else new_run_dir(config.run.output_dir, config.name)
+    with open(os.path.join(experiment_dir, "config.json"), "w") as f:
+        json.dump(to_dict(config), f, indent=2, sort_keys=True)
+    return experiment_dir
+
+
+def train_unless_complete(config, run_dir: str, stop_after_s: float) -> None:
+    """Trains ``config`` in ``run_dir``, resuming its checkpoint if it has one; a finished run is
+    left as it is. ``stop_after_s`` > 0 overrides the run's own time limit."""
+    if os.path.isdir(run_dir) and is_complete(run_dir, config):
+        return
+    if stop_after_s > 0:
+        config = dataclasses.replace(config, run=dataclasses.replace(config.run, stop_after_s=stop_after_s))
+    if os.path.isdir(os.path.join(run_dir, "checkpoints")):
+        run(config, resume=run_dir)
+    else:
+        run(config, run_dir=run_dir)
+
+
 def is_complete(run_dir: str, config) -> bool:
     """Whether ``run_dir`` holds a checkpoint at the config's final iteration."""
     checkpoints = os.path.join(run_dir, "checkpoints")
@@ -119,9 +149,11 @@ def run(config, resume: str | None = None, run_dir: str | None = None) -> str:
         saved = checkpointer.restore_config()
         check_compatible(_comparable(saved), _comparable(config_dict), ["name", "task_name", "task", "ppo", "run"])
     else:
-        stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S-%f")
-        run_dir = os.path.abspath(run_dir or os.path.join(config.run.output_dir, config.name, stamp))
-        os.makedirs(run_dir)
+        if run_dir:
+            run_dir = os.path.abspath(run_dir)
+            os.makedirs(run_dir)
+        else:
+            run_dir = new_run_dir(config.run.output_dir, config.name)
         checkpointer = Checkpointer(os.path.join(run_dir, "checkpoints"))
     with open(os.path.join(run_dir, "config.json"), "w") as f:
         json.dump(config_dict, f, indent=2, sort_keys=True)

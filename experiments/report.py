@@ -101,6 +101,26 @@ def plot_comparison(curves: dict[str, list[dict]], metrics: list[str], path: str
     plt.close(figure)
 
 
+def plot_bars(values: dict[str, dict[str, np.ndarray]], path: str, title: str, ylabel: str) -> None:
+    """Grouped bars, ``values[group][category]`` -> samples: mean with std error bars."""
+    categories = list(next(iter(values.values())))
+    figure, axis = plt.subplots(figsize=(1.8 + 2.2 * len(categories), 3.6))
+    width = 0.8 / len(values)
+    for i, (group, by_category) in enumerate(values.items()):
+        offsets = np.arange(len(categories)) + (i - (len(values) - 1) / 2) * width
+        means = [np.mean(by_category[c]) for c in categories]
+        stds = [np.std(by_category[c]) for c in categories]
+        axis.bar(offsets, means, width, yerr=stds, capsize=3, label=group)
+    axis.set_xticks(np.arange(len(categories)), categories)
+    axis.set_ylabel(ylabel)
+    axis.set_title(title)
+    axis.legend()
+    axis.grid(alpha=0.3, axis="y")
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+
+
 def write_report(run_dir: str, config: dict) -> str:
     """Writes ``learning_curve.png`` and ``report.md`` into ``run_dir``; returns the report path."""
     eval_rows = read_csv(os.path.join(run_dir, "eval.csv"))

@@ -60,10 +60,6 @@ def train_state_shardings(abstract_state, mesh: Mesh, env_axis: int):
     return shardings
 
 
-def replicated(mesh: Mesh) -> NamedSharding:
-    return NamedSharding(mesh, PartitionSpec())
-
-
 class DataParallel:
     """Jitted ``init``, ``iteration`` and ``evaluate`` of a PPO agent, vmapped over seeds and
     data-parallel over ``mesh`` (the train state's env axis is axis 1, after the seed axis)."""
