@@ -24,7 +24,9 @@ Reward (seed 004 eq. 1), r = sum_i w_i r_i with the terms in ``info["rewards"]``
 ``fall`` 1 when the object falls (its centre more than ``fall_distance_m`` from
 where it started; the episode terminates); ``table_contact`` 1 while the
 cylinder's lowest point is within ``table_contact_m`` of the table;
-``velocity`` ||omega_object||^2 (rad^2/s^2); ``distance`` 1 - error / pi (the
+``velocity`` min(||omega_object||^2, ``velocity_penalty_cap_rad2_s2``) (rad^2/s^2; bounded
+because a contact impulse can fling the object at hundreds of rad/s, and one such
+step, unbounded, outweighs whole batches of episodes in PPO's value loss); ``distance`` 1 - error / pi (the
 normalised pose distance, rising toward the goal); ``goal`` 1 on each success.
 The seed gives no weights or exact forms; these are our reading, weights in the
 config (penalties have negative weights).
@@ -125,6 +127,8 @@ class KinestheticRotateConfig:
     fall_weight: float = -20.0
     table_contact_weight: float = -0.5
     velocity_weight: float = -0.05
+    velocity_penalty_cap_rad2_s2: float = 100.0
+    """The velocity term saturates at this ||omega||^2 (10 rad/s)."""
     distance_weight: float = 1.0
     goal_weight: float = 10.0
 
@@ -133,7 +137,7 @@ class KinestheticRotateConfig:
         check(self.observation in ("proprio", "proprio_kin"), "observation",
               f"{self.observation!r} is not one of ['proprio', 'proprio_kin'] (the PCA variant is PPOConfig.pca_input_size)")  # fmt: skip
         for name in ("ctrl_dt_s", "sim_dt_s", "action_scale_rad", "rotation_threshold_rad", "rotation_epsilon_rad",
-                     "fall_distance_m", "force_scale_per_n", "torque_scale_per_nm", "kinesthetic_clip"):  # fmt: skip
+                     "fall_distance_m", "velocity_penalty_cap_rad2_s2", "force_scale_per_n", "torque_scale_per_nm", "kinesthetic_clip"):  # fmt: skip
             check(getattr(self, name) > 0, name, f"must be > 0, got {getattr(self, name)}")
         substeps = self.ctrl_dt_s / self.sim_dt_s
         check(abs(substeps - round(substeps)) < 1e-6, "ctrl_dt_s", f"{self.ctrl_dt_s} is not a multiple of sim_dt_s={self.sim_dt_s}")
@@ -289,7 +293,7 @@ class KinestheticRotate(MjxTask):
             "rotation": 1.0 / (measures["orientation_error_rad"] + cfg.rotation_epsilon_rad),
             "fall": fell.astype(jnp.float32),
             "table_contact": (measures["lowest_point_m"] < cfg.table_contact_m).astype(jnp.float32),
-            "velocity": jnp.sum(jnp.square(measures["angular_velocity"])),
+            "velocity": jnp.minimum(jnp.sum(jnp.square(measures["angular_velocity"])), cfg.velocity_penalty_cap_rad2_s2),
             "distance": 1.0 - measures["orientation_error_rad"] / jnp.pi,
             "goal": reached.astype(jnp.float32),
         }

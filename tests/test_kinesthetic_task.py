@@ -139,3 +139,17 @@ def test_the_com_offset_changes_the_force_torque_readings(rollout):
     np.testing.assert_allclose(kinesthetic_obs[:, 1:, 12:24], kinesthetic_obs[:, :-1, :12], atol=1e-6)
     # the reset computes no forces, so the first difference is zero rather than a spike
     np.testing.assert_array_equal(kinesthetic_obs[:, 0], 0.0)
+
+
+def test_a_flung_object_costs_at_most_the_velocity_cap(task):
+    """A contact impulse can fling the object at hundreds of rad/s; the velocity term saturates."""
+    reset, step = jax.jit(task.reset), jax.jit(task.step)
+    state = reset(jax.random.PRNGKey(3))
+    spin = task._object_qvel_adr + 5  # angular velocity about the object's z axis
+    cap = task.config.velocity_penalty_cap_rad2_s2
+    for omega_z_rad_s, saturated in ((1000.0, True), (0.5, False)):
+        spun = state.replace(pipeline_state=state.pipeline_state.replace(qvel=state.pipeline_state.qvel.at[spin].set(omega_z_rad_s)))
+        after = step(spun, jnp.zeros(task.action_size))
+        omega_squared = float(jnp.sum(jnp.square(after.pipeline_state.qvel[task._object_qvel_adr + 3 : task._object_qvel_adr + 6])))
+        assert (omega_squared > cap) == saturated
+        np.testing.assert_allclose(after.info["rewards"]["velocity"], min(omega_squared, cap), rtol=1e-5)

@@ -83,3 +83,18 @@ def test_ppo_refuses_observation_keys_the_task_lacks():
     train_env, eval_env = make_envs(PointReach(), config, EPISODE_LENGTH)
     with pytest.raises(ConfigError, match="value_obs_key.*'camera'"):
         PPO(config, train_env, eval_env, EPISODE_LENGTH)
+
+
+def test_each_update_starts_at_ratio_one_while_the_observation_statistics_change():
+    """The losses score a rollout with the statistics its behaviour policy used (ppo docstring).
+
+    With one epoch of one minibatch, the losses are taken at the behaviour parameters,
+    so the KL and the clip fraction must be exactly zero in every iteration."""
+    config = PPOConfig(
+        num_envs=8, unroll_length=8, num_iterations=3, num_minibatches=1, num_epochs=1,
+        policy_hidden_sizes=(16,), value_hidden_sizes=(16,),
+    )  # fmt: skip
+    final_state, metrics = jax.jit(lambda key: train(config, PointReach(), key, EPISODE_LENGTH))(jax.random.PRNGKey(5))
+    assert float(final_state.obs_stats.count) == config.num_iterations * config.env_steps_per_iteration
+    np.testing.assert_array_equal(metrics["loss/approx_kl"], 0.0)
+    np.testing.assert_array_equal(metrics["loss/clip_fraction"], 0.0)

@@ -1,10 +1,16 @@
 """Proximal Policy Optimisation, Brax-style, with seed 000's multi-critic and curiosity.
 
 One jitted function per training iteration: a rollout of ``unroll_length`` steps of
-``num_envs`` environments (``lax.scan``), an update of the observation statistics,
-the curiosity reward, GAE per value head, and ``num_epochs`` passes of
-``num_minibatches`` clipped-surrogate updates (``lax.scan``) that also train the
-dynamics model.
+``num_envs`` environments (``lax.scan``), the curiosity reward, GAE per value head,
+``num_epochs`` passes of ``num_minibatches`` clipped-surrogate updates (``lax.scan``)
+that also train the dynamics model, and last an update of the observation statistics.
+
+- Observation statistics: the update scores the rollout with the statistics its
+  behaviour policy used, and the new statistics serve from the next rollout on, so
+  the PPO ratio is exactly 1 at the start of each update. (Brax updates them before
+  the losses; then the stored log-probabilities and the recomputed ones see
+  differently normalised inputs. On ``kinesthetic_rotate``'s first, synchronised
+  episode that alone drove the clip fraction to 0.9 and the KL to 5.)
 
 - Policy: diagonal Gaussian over pre-tanh actions u, action = tanh(u). Log
   probabilities are taken in u-space; the tanh Jacobian cancels in the PPO ratio.
@@ -496,9 +502,6 @@ class PPO:
         rng, rollout_rng, shuffle_rng = jax.random.split(ts.rng, 3)
         env_state, rollout = self._rollout(ts.params, ts.obs_stats, ts.env_state, rollout_rng)
         obs_stats = ts.obs_stats
-        if cfg.normalize_observations:
-            encoded = self._encode(ts.params.get("obs_encoder"), rollout.obs)
-            obs_stats = normalization.update_statistics(obs_stats, encoded, batch_ndim=2)
 
         metrics = {}
         component_rewards = rollout.rewards
@@ -557,6 +560,9 @@ class PPO:
         metrics["train/reward"] = jnp.mean(jnp.sum(component_rewards * self._component_coefficients, axis=-1))
         metrics["train/episodes"] = jnp.sum(rollout.episode_end)
         metrics["train/diverged"] = jnp.sum(rollout.metrics["diverged"])
+        if cfg.normalize_observations:  # after the update: the losses used the rollout's statistics (docstring)
+            encoded = self._encode(ts.params.get("obs_encoder"), rollout.obs)
+            obs_stats = normalization.update_statistics(obs_stats, encoded, batch_ndim=2)
         new_state = TrainState(params, opt_state, obs_stats, env_state, rng, ts.iteration + 1, curiosity)
         return new_state, metrics
 
