@@ -42,3 +42,19 @@ def hand_egg():
     from mjx_dex import tasks
 
     return tasks.make("hand_egg")
+
+
+
+@pytest.fixture(scope="session")
+def smoke_experiment(tmp_path_factory):
+    """``smoke_experiment(NAME)`` runs ``python -m experiments.run NAME --smoke`` into a fresh
+    directory and returns the experiment's run directory."""
+    from mjx_dex.experiments.run import main
+
+    def run(name: str):
+        output = tmp_path_factory.mktemp(name)
+        assert main([name, "--smoke", "--run.output_dir", str(output), "--run.progress", "false"]) == 0
+        (stamp,) = os.listdir(output / name)
+        return output / name / stamp
+
+    return run

@@ -1,7 +1,6 @@
 """The kinesthetic experiment (seed 004) at smoke size: three observation modes, three object sets."""
 
 import csv
-import os
 
 import jax
 import numpy as np
@@ -16,11 +15,8 @@ MODES = ("proprio", "proprio_kin", "proprio_kin_pca")
 
 
 @pytest.fixture(scope="module")
-def experiment_dir(tmp_path_factory):
-    output = tmp_path_factory.mktemp("kinesthetic")
-    assert main(["kinesthetic", "--smoke", "--run.output_dir", str(output), "--run.progress", "false"]) == 0
-    (stamp,) = os.listdir(output / "kinesthetic")
-    return output / "kinesthetic" / stamp
+def experiment_dir(smoke_experiment):
+    return smoke_experiment("kinesthetic")
 
 
 def test_every_mode_is_evaluated_on_every_set_with_objects_in_turn(experiment_dir):

@@ -9,15 +9,11 @@ import pytest
 
 from mjx_dex.checkpoint import Checkpointer
 from mjx_dex.experiments import configs, ppo_runner
-from mjx_dex.experiments.run import main
 
 
 @pytest.fixture(scope="module")
-def comparison_dir(tmp_path_factory):
-    output = tmp_path_factory.mktemp("marl")
-    assert main(["marl_vs_single", "--smoke", "--run.output_dir", str(output), "--run.progress", "false"]) == 0
-    (stamp,) = os.listdir(output / "marl_vs_single")
-    return output / "marl_vs_single" / stamp
+def comparison_dir(smoke_experiment):
+    return smoke_experiment("marl_vs_single")
 
 
 def last_train_row(run_dir):

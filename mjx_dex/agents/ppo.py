@@ -501,7 +501,7 @@ class PPO:
         cfg = self.config
         rng, rollout_rng, shuffle_rng = jax.random.split(ts.rng, 3)
         env_state, rollout = self._rollout(ts.params, ts.obs_stats, ts.env_state, rollout_rng)
-        obs_stats = ts.obs_stats
+        obs_stats = ts.obs_stats  # the behaviour policy's: every loss of this iteration uses them (docstring)
 
         metrics = {}
         component_rewards = rollout.rewards
@@ -560,10 +560,11 @@ class PPO:
         metrics["train/reward"] = jnp.mean(jnp.sum(component_rewards * self._component_coefficients, axis=-1))
         metrics["train/episodes"] = jnp.sum(rollout.episode_end)
         metrics["train/diverged"] = jnp.sum(rollout.metrics["diverged"])
-        if cfg.normalize_observations:  # after the update: the losses used the rollout's statistics (docstring)
+        next_obs_stats = obs_stats
+        if cfg.normalize_observations:
             encoded = self._encode(ts.params.get("obs_encoder"), rollout.obs)
-            obs_stats = normalization.update_statistics(obs_stats, encoded, batch_ndim=2)
-        new_state = TrainState(params, opt_state, obs_stats, env_state, rng, ts.iteration + 1, curiosity)
+            next_obs_stats = normalization.update_statistics(obs_stats, encoded, batch_ndim=2)
+        new_state = TrainState(params, opt_state, next_obs_stats, env_state, rng, ts.iteration + 1, curiosity)
         return new_state, metrics
 
     def evaluate(self, ts: TrainState, rng: jax.Array) -> dict:
