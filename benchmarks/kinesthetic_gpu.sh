@@ -8,6 +8,9 @@
 # modes; merge them locally and write the report with
 # mjx_dex.experiments.kinesthetic.write_report. If less than 400 s have passed after
 # the modes, the PPO throughput at 8192 envs is measured too ($OUT/throughput_ppo_8192.json).
+# With RESUME_FROM=EXPERIMENT_DIR (e.g. a committed docs/results/kinesthetic/... directory),
+# a copy of it is resumed instead, with the modes given: its evaluated modes are kept,
+# the others trained, and $OUT/resumed.tar.gz holds the whole experiment and its report.
 set -e
 T0=$(date +%s); REPO=$PWD
 MODES=$1; shift
@@ -16,6 +19,14 @@ export PYTHONPATH=/tmp/site PYTHONUNBUFFERED=1
 python3 -m pip install -q --no-index --no-deps --no-build-isolation --target /tmp/site . 2>&1 | tail -2
 nvidia-smi --query-gpu=name --format=csv,noheader
 cd /tmp && mkdir -p /tmp/runs
+if [ -n "$RESUME_FROM" ]; then
+  cp -r "$REPO/$RESUME_FROM" /tmp/runs/resumed
+  start=$(date +%s)
+  python3 -m mjx_dex.experiments.run kinesthetic --resume /tmp/runs/resumed --modes "$(echo $MODES | tr " " ",")" --run.progress false "$@" 2>&1 | grep -v "warp" | tail -20
+  echo "resumed wall_s=$(( $(date +%s) - start ))"
+  (cd /tmp/runs/resumed && tar czf $OUT/resumed.tar.gz --exclude=checkpoints --exclude='events*' --exclude='tensorboard' .)
+  MODES=""
+fi
 for MODE in $MODES; do
   start=$(date +%s)
   python3 -m mjx_dex.experiments.run kinesthetic --modes $MODE --run.output_dir /tmp/runs/$MODE --run.progress false "$@" 2>&1 | grep -v "warp" | tail -20

@@ -3,7 +3,9 @@
 A ``KinestheticExperiment`` trains one PPO run per observation mode with the same
 budget on the training object set (``run.num_seeds`` seeds vmapped per run), written
 to ``EXPERIMENT_DIR/MODE``; ``--resume EXPERIMENT_DIR`` continues unfinished runs and
-skips finished ones. Every finished run is then evaluated on each object set of
+skips finished ones. A mode directory holding its evaluation counts as finished
+without its checkpoints, so modes trained on different machines merge by copying
+their directories side by side and resuming (``holds_evaluation``). Every finished run is then evaluated on each object set of
 ``eval_sets``: ``eval_rollouts`` deterministic-policy rollouts of one episode (5 s)
 per seed and set, the objects of the set assigned in turn (rollout i gets object
 i mod n, so each object gets the same share). ``generalisation.csv`` in each run
@@ -19,6 +21,7 @@ to ``ppo.pca_components`` = 18; ``mjx_dex.agents.ppo`` documents its fitting).
 
 import csv
 import dataclasses
+import json
 import os
 import time
 
@@ -89,14 +92,45 @@ def run(config: KinestheticExperiment, resume: str | None = None) -> str:
     start = time.perf_counter()
     for mode, experiment in zip(config.modes, config.runs()):
         run_dir = os.path.join(experiment_dir, mode)
+        if holds_evaluation(run_dir, experiment):
+            continue
+        _discard_stale_evaluation(mode, run_dir)
         remaining = config.run.stop_after_s - (time.perf_counter() - start)
         if config.run.stop_after_s > 0 and remaining <= 0:
             break
         ppo_runner.train_unless_complete(experiment, run_dir, remaining if config.run.stop_after_s > 0 else 0.0)
-        if ppo_runner.is_complete(run_dir, experiment) and not os.path.exists(os.path.join(run_dir, "generalisation.csv")):
+        if ppo_runner.is_complete(run_dir, experiment):
             evaluate_run(experiment, run_dir, config.eval_sets, config.eval_rollouts)
     write_report(experiment_dir, config)
     return experiment_dir
+
+
+def holds_evaluation(run_dir: str, experiment: PPOExperiment) -> bool:
+    """Whether ``run_dir`` holds the finished, evaluated run of ``experiment``: a
+    ``generalisation.csv`` beside a ``config.json`` of the same training. Checkpoints are
+    not needed, so mode directories copied from other machines without them (one device
+    call per mode) resume as finished; change ``eval_sets`` or ``eval_rollouts`` and the
+    evaluation is redone only once ``generalisation.csv`` is deleted."""
+    results_path, config_path = os.path.join(run_dir, "generalisation.csv"), os.path.join(run_dir, "config.json")
+    if not (os.path.exists(results_path) and os.path.exists(config_path)):
+        return False
+    with open(config_path) as f:
+        return ppo_runner.same_training(json.load(f), experiment)
+
+
+def _discard_stale_evaluation(mode: str, run_dir: str) -> None:
+    """Removes the evaluation of a different training of ``mode`` before it is resumed; a
+    directory that can't be resumed (no checkpoints) is refused rather than overwritten."""
+    if not os.path.isdir(run_dir):
+        return
+    if not os.path.isdir(os.path.join(run_dir, "checkpoints")):
+        raise FileExistsError(
+            f"{run_dir} holds no checkpoints and no evaluation of this config's {mode} run, so it can't be "
+            f"resumed; move it away to train {mode} afresh"
+        )
+    results_path = os.path.join(run_dir, "generalisation.csv")
+    if os.path.exists(results_path):
+        os.remove(results_path)
 
 
 def evaluate_run(experiment: PPOExperiment, run_dir: str, eval_sets, rollouts: int) -> str:

@@ -52,6 +52,15 @@ def _comparable(config_dict: dict) -> dict:
     return comparable
 
 
+def same_training(saved_config: dict, config) -> bool:
+    """Whether ``saved_config`` (a run's config.json) describes the training ``config``
+    describes: equal up to how the run is recorded, and the same number of iterations."""
+    current = to_dict(config)
+    return _comparable(saved_config) == _comparable(current) and (
+        saved_config.get("ppo", {}).get("num_iterations") == current["ppo"]["num_iterations"]
+    )
+
+
 class Trainer:
     """Holds the jitted functions of one experiment; ``train_state`` has a seed axis."""
 

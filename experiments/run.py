@@ -68,7 +68,7 @@ def main(argv: list[str] | None = None) -> int:
     runner = runners.get(type(config), ppo_runner.run)
     try:
         run_dir = runner(config, resume=args.resume)
-    except (CheckpointMismatch, FileNotFoundError, ConfigError) as error:
+    except (CheckpointMismatch, FileNotFoundError, FileExistsError, ConfigError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
     print(f"run directory: {run_dir}\nreport: {os.path.join(run_dir, 'report.md')}")

@@ -1,6 +1,8 @@
 """The kinesthetic experiment (seed 004) at smoke size: three observation modes, three object sets."""
 
 import csv
+import json
+import shutil
 
 import jax
 import numpy as np
@@ -64,3 +66,33 @@ def test_resume_of_a_finished_experiment_trains_nothing_and_keeps_the_evaluation
     before = {m: (experiment_dir / m / "generalisation.csv").stat().st_mtime_ns for m in MODES}
     assert main(["kinesthetic", "--smoke", "--resume", str(experiment_dir), "--run.progress", "false"]) == 0
     assert {m: (experiment_dir / m / "generalisation.csv").stat().st_mtime_ns for m in MODES} == before
+
+
+def _copy_without_checkpoints(experiment_dir, destination):
+    shutil.copytree(experiment_dir, destination, ignore=shutil.ignore_patterns("checkpoints", "tensorboard"))
+    return destination
+
+
+def test_modes_copied_without_checkpoints_resume_as_finished_and_only_the_missing_mode_trains(experiment_dir, tmp_path):
+    merged = _copy_without_checkpoints(experiment_dir, tmp_path / "merged")
+    shutil.rmtree(merged / "proprio_kin")
+    kept = {m: (merged / m / "generalisation.csv").read_bytes() for m in ("proprio", "proprio_kin_pca")}
+    assert main(["kinesthetic", "--smoke", "--resume", str(merged), "--run.progress", "false"]) == 0
+    assert {m: (merged / m / "generalisation.csv").read_bytes() for m in kept} == kept
+    assert not (merged / "proprio" / "checkpoints").exists()
+    # the retrained mode repeats the original run exactly, and the report has all three modes again
+    retrained = (merged / "proprio_kin" / "generalisation.csv").read_bytes()
+    assert retrained == (experiment_dir / "proprio_kin" / "generalisation.csv").read_bytes()
+    assert all((merged / "report.md").read_text().count(f"| {mode} |") == 4 for mode in MODES)
+
+
+def test_a_copied_mode_of_another_training_without_checkpoints_is_refused_by_name(experiment_dir, tmp_path, capsys):
+    merged = _copy_without_checkpoints(experiment_dir, tmp_path / "merged")
+    config_path = merged / "proprio" / "config.json"
+    saved = json.loads(config_path.read_text())
+    saved["ppo"]["learning_rate"] *= 2
+    config_path.write_text(json.dumps(saved))
+    assert main(["kinesthetic", "--smoke", "--resume", str(merged), "--run.progress", "false"]) == 2
+    error = capsys.readouterr().err
+    assert "proprio" in error and "holds no checkpoints" in error
+    assert (merged / "proprio" / "generalisation.csv").exists()
