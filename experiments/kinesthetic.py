@@ -94,7 +94,7 @@ def run(config: KinestheticExperiment, resume: str | None = None) -> str:
         run_dir = os.path.join(experiment_dir, mode)
         if holds_evaluation(run_dir, experiment):
             continue
-        _discard_stale_evaluation(mode, run_dir)
+        _prepare_to_train(mode, run_dir, experiment)
         remaining = config.run.stop_after_s - (time.perf_counter() - start)
         if config.run.stop_after_s > 0 and remaining <= 0:
             break
@@ -118,9 +118,10 @@ def holds_evaluation(run_dir: str, experiment: PPOExperiment) -> bool:
         return ppo_runner.same_training(json.load(f), experiment)
 
 
-def _discard_stale_evaluation(mode: str, run_dir: str) -> None:
-    """Removes the evaluation of a different training of ``mode`` before it is resumed; a
-    directory that can't be resumed (no checkpoints) is refused rather than overwritten."""
+def _prepare_to_train(mode: str, run_dir: str, experiment: PPOExperiment) -> None:
+    """Readies an existing ``run_dir`` for ``experiment`` to train on: a directory that can't
+    be resumed (no checkpoints, or another training) is refused by name rather than
+    overwritten; the evaluation of a shorter run of the same training is dropped."""
     if not os.path.isdir(run_dir):
         return
     if not os.path.isdir(os.path.join(run_dir, "checkpoints")):
@@ -128,6 +129,8 @@ def _discard_stale_evaluation(mode: str, run_dir: str) -> None:
             f"{run_dir} holds no checkpoints and no evaluation of this config's {mode} run, so it can't be "
             f"resumed; move it away to train {mode} afresh"
         )
+    with open(os.path.join(run_dir, "config.json")) as f:
+        ppo_runner.check_resumable(json.load(f), experiment)
     results_path = os.path.join(run_dir, "generalisation.csv")
     if os.path.exists(results_path):
         os.remove(results_path)

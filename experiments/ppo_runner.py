@@ -52,6 +52,12 @@ def _comparable(config_dict: dict) -> dict:
     return comparable
 
 
+def check_resumable(saved_config: dict, config) -> None:
+    """Raises ``CheckpointMismatch``, naming the fields, unless a run saved with
+    ``saved_config`` may be resumed as ``config`` (differences only in RESUMABLE_FIELDS)."""
+    check_compatible(_comparable(saved_config), _comparable(to_dict(config)), ["name", "task_name", "task", "ppo", "run"])
+
+
 def same_training(saved_config: dict, config) -> bool:
     """Whether ``saved_config`` (a run's config.json) describes the training ``config``
     describes: equal up to how the run is recorded, and the same number of iterations."""
@@ -155,8 +161,7 @@ def run(config, resume: str | None = None, run_dir: str | None = None) -> str:
         if os.path.basename(run_dir) == "checkpoints":
             run_dir = os.path.dirname(run_dir)
         checkpointer = Checkpointer(os.path.join(run_dir, "checkpoints"))
-        saved = checkpointer.restore_config()
-        check_compatible(_comparable(saved), _comparable(config_dict), ["name", "task_name", "task", "ppo", "run"])
+        check_resumable(checkpointer.restore_config(), config)
     else:
         if run_dir:
             run_dir = os.path.abspath(run_dir)

@@ -96,3 +96,13 @@ def test_a_copied_mode_of_another_training_without_checkpoints_is_refused_by_nam
     error = capsys.readouterr().err
     assert "proprio" in error and "holds no checkpoints" in error
     assert (merged / "proprio" / "generalisation.csv").exists()
+
+
+def test_resuming_an_evaluated_mode_with_another_training_is_refused_and_keeps_its_evaluation(experiment_dir, tmp_path, capsys):
+    copy = tmp_path / "copy"
+    shutil.copytree(experiment_dir, copy)
+    evaluation = (copy / "proprio" / "generalisation.csv").read_bytes()
+    argv = ["kinesthetic", "--smoke", "--resume", str(copy), "--run.progress", "false", "--ppo.learning_rate", "0.001"]
+    assert main(argv) == 2
+    assert "ppo.learning_rate" in capsys.readouterr().err
+    assert (copy / "proprio" / "generalisation.csv").read_bytes() == evaluation
