@@ -19,19 +19,20 @@ export PYTHONPATH=/tmp/site PYTHONUNBUFFERED=1
 python3 -m pip install -q --no-index --no-deps --no-build-isolation --target /tmp/site . 2>&1 | tail -2
 nvidia-smi --query-gpu=name --format=csv,noheader
 cd /tmp && mkdir -p /tmp/runs
+pack() { (cd "$1" && tar czf "$OUT/$2.tar.gz" --exclude=checkpoints --exclude='events*' --exclude=tensorboard .); }
 if [ -n "$RESUME_FROM" ]; then
   cp -r "$REPO/$RESUME_FROM" /tmp/runs/resumed
   start=$(date +%s)
   python3 -m mjx_dex.experiments.run kinesthetic --resume /tmp/runs/resumed --modes "$(echo $MODES | tr " " ",")" --run.progress false "$@" 2>&1 | grep -v "warp" | tail -20
   echo "resumed wall_s=$(( $(date +%s) - start ))"
-  (cd /tmp/runs/resumed && tar czf $OUT/resumed.tar.gz --exclude=checkpoints --exclude='events*' --exclude='tensorboard' .)
+  pack /tmp/runs/resumed resumed
   MODES=""
 fi
 for MODE in $MODES; do
   start=$(date +%s)
   python3 -m mjx_dex.experiments.run kinesthetic --modes $MODE --run.output_dir /tmp/runs/$MODE --run.progress false "$@" 2>&1 | grep -v "warp" | tail -20
   echo "$MODE wall_s=$(( $(date +%s) - start ))"
-  (cd /tmp/runs/$MODE && tar czf $OUT/$MODE.tar.gz --exclude=checkpoints --exclude='events*' --exclude='tensorboard' .)
+  pack /tmp/runs/$MODE $MODE
 done
 ls -la $OUT
 elapsed=$(( $(date +%s) - T0 ))

@@ -5,10 +5,11 @@ budget on the training object set (``run.num_seeds`` seeds vmapped per run), wri
 to ``EXPERIMENT_DIR/MODE``; ``--resume EXPERIMENT_DIR`` continues unfinished runs and
 skips finished ones. A mode directory holding its evaluation counts as finished
 without its checkpoints, so modes trained on different machines merge by copying
-their directories side by side and resuming (``holds_evaluation``). Every finished run is then evaluated on each object set of
-``eval_sets``: ``eval_rollouts`` deterministic-policy rollouts of one episode (5 s)
-per seed and set, the objects of the set assigned in turn (rollout i gets object
-i mod n, so each object gets the same share). ``generalisation.csv`` in each run
+their directories side by side and resuming (``holds_evaluation``). Every finished
+run is then evaluated on each object set of ``eval_sets``: ``eval_rollouts``
+deterministic-policy rollouts of one episode (5 s) per seed and set, the objects of
+the set assigned in turn (rollout i gets object i mod n, so each object gets the same
+share). ``generalisation.csv`` in each run
 directory holds every rollout; ``report.md`` holds the Table II analogue (mean ± std
 over all rollouts of all seeds of the number of successful goal orientations per
 rollout, as the seed reports), the per-seed means with 95% confidence intervals, the

@@ -44,7 +44,6 @@ def hand_egg():
     return tasks.make("hand_egg")
 
 
-
 @pytest.fixture(scope="session")
 def smoke_experiment(tmp_path_factory):
     """``smoke_experiment(NAME)`` runs ``python -m experiments.run NAME --smoke`` into a fresh
