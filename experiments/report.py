@@ -114,7 +114,7 @@ def plot_bars(values: dict[str, dict[str, np.ndarray]], path: str, title: str, y
     axis.set_xticks(np.arange(len(categories)), categories)
     axis.set_ylabel(ylabel)
     axis.set_title(title)
-    axis.legend()
+    axis.legend(loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=len(values), frameon=False)
     axis.grid(alpha=0.3, axis="y")
     figure.tight_layout()
     figure.savefig(path, dpi=110)
