@@ -139,12 +139,13 @@ def _prepare_to_train(mode: str, run_dir: str, experiment: PPOExperiment) -> Non
 
 def evaluate_run(experiment: PPOExperiment, run_dir: str, eval_sets, rollouts: int) -> str:
     """Evaluates a finished run's final policies on each object set; writes ``generalisation.csv``."""
-    trainer = ppo_runner.Trainer(experiment)
+    trainer = ppo_runner.trainer_for(experiment)
     keys = ppo_runner.seed_keys(experiment)
     checkpointer = Checkpointer(os.path.join(run_dir, "checkpoints"))
     state = checkpointer.restore_state(jax.eval_shape(trainer.init, keys))
     checkpointer.close()
     agent, episode_length = trainer.agent, experiment.task.episode_length
+    jax.clear_caches()  # lower the evaluation program from cleared caches (ppo_runner's docstring)
     base_task = tasks.make("kinesthetic_rotate", experiment.task)
 
     def one_rollout(params, obs_stats, key, mass_kg, com_m):

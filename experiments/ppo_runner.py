@@ -6,6 +6,16 @@ environments are split over ``run.num_devices`` devices (``mjx_dex.sharding``).
 Everything the next iteration needs is in the TrainState, and evaluation keys are
 derived from (seed, iteration), so a run resumed from a checkpoint continues exactly
 as the uninterrupted run would.
+
+Compiled programs are reused: ``trainer_for(config)`` keeps the trainer of the last
+config and returns it again while the programs a config defines stay the same (runs
+that differ only in length, seed or recording, a resume, the evaluation after
+training). A new trainer starts from cleared JAX caches (``jax.clear_caches``): how JAX
+lowers a program depends on what its in-memory trace caches already hold (equal
+nested jaxprs are shared or duplicated as separate functions), so without the clear
+the same program lowers to differently named modules in different processes and
+misses the persistent compilation cache. From cleared caches it lowers to the same
+module in any process (tests, notebooks, a resumed run), and the cache serves it.
 """
 
 import csv
@@ -67,20 +77,45 @@ def same_training(saved_config: dict, config) -> bool:
     )
 
 
+def eval_keys(config, iteration: int) -> jax.Array:
+    """Evaluation keys of each seed at ``iteration`` (a function of the config, so resumes repeat them)."""
+    base = jax.random.PRNGKey(config.run.seed + 1_000_003)
+    return jax.vmap(lambda k: jax.random.fold_in(k, iteration))(
+        jnp.stack([jax.random.fold_in(base, i) for i in range(config.run.num_seeds)])
+    )
+
+
 class Trainer:
-    """Holds the jitted functions of one experiment; ``train_state`` has a seed axis."""
+    """Holds the jitted functions of one experiment; ``train_state`` has a seed axis.
+
+    Build it with ``trainer_for``, which reuses the compiled programs (module docstring)."""
 
     def __init__(self, config):
-        self.config = config
         self.agent = build_agent(config)
         parallel = DataParallel(self.agent, make_mesh(config.run.num_devices))
         self.init, self.iteration, self.evaluate = parallel.init, parallel.iteration, parallel.evaluate
 
-    def eval_keys(self, iteration: int) -> jax.Array:
-        base = jax.random.PRNGKey(self.config.run.seed + 1_000_003)
-        return jax.vmap(lambda k: jax.random.fold_in(k, iteration))(
-            jnp.stack([jax.random.fold_in(base, i) for i in range(self.config.run.num_seeds)])
-        )
+
+def program_key(config) -> tuple:
+    """What a config's compiled programs depend on: task, agent config up to the run length,
+    number of seeds (the vmapped axis) and devices."""
+    return (config.task_name, config.task, dataclasses.replace(config.ppo, num_iterations=0),
+            config.run.num_seeds, config.run.num_devices)  # fmt: skip
+
+
+_last_trainer: tuple[tuple, Trainer] | None = None
+
+
+def trainer_for(config) -> Trainer:
+    """The trainer of ``config``: the last one built if its programs are the same, else a new
+    one built from cleared JAX caches (module docstring)."""
+    global _last_trainer
+    key = program_key(config)
+    if _last_trainer is None or _last_trainer[0] != key:
+        _last_trainer = None
+        jax.clear_caches()
+        _last_trainer = (key, Trainer(config))
+    return _last_trainer[1]
 
 
 def _append_csv(path: str, rows: list[dict]) -> None:
@@ -172,8 +207,8 @@ def run(config, resume: str | None = None, run_dir: str | None = None) -> str:
     with open(os.path.join(run_dir, "config.json"), "w") as f:
         json.dump(config_dict, f, indent=2, sort_keys=True)
 
-    trainer = Trainer(config)
     start = time.perf_counter()
+    trainer = trainer_for(config)
     train_state: TrainState = trainer.init(seed_keys(config))
     if resume:
         train_state = checkpointer.restore_state(train_state)
@@ -195,7 +230,7 @@ def run(config, resume: str | None = None, run_dir: str | None = None) -> str:
         return means
 
     def evaluate(iteration: int) -> dict:
-        return log("eval.csv", iteration, trainer.evaluate(train_state, trainer.eval_keys(iteration)))
+        return log("eval.csv", iteration, trainer.evaluate(train_state, eval_keys(config, iteration)))
 
     if first_iteration == 0:
         evaluate(0)

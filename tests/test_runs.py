@@ -23,7 +23,7 @@ def smoke_config(tmp_path, num_iterations):
 
 
 def final_state(run_dir, config):
-    trainer = ppo_runner.Trainer(config)
+    trainer = ppo_runner.trainer_for(config)
     like = trainer.init(ppo_runner.seed_keys(config))
     return Checkpointer(os.path.join(run_dir, "checkpoints")).restore_state(like)
 
