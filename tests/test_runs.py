@@ -108,3 +108,16 @@ def test_module_entry_point_runs_quickstart_smoke(tmp_path):
     assert result.returncode == 0, result.stderr[-3000:]
     run_dirs = os.listdir(tmp_path / "quickstart")
     assert len(run_dirs) == 1 and os.path.exists(tmp_path / "quickstart" / run_dirs[0] / "report.md")
+
+
+def test_the_trainer_is_reused_while_its_programs_stay_the_same(tmp_path):
+    config = smoke_config(tmp_path, 2)
+    trainer = ppo_runner.trainer_for(config)
+    longer = smoke_config(tmp_path, 7)
+    other_seed = dataclasses.replace(config, run=dataclasses.replace(config.run, seed=5, eval_every=3))
+    assert ppo_runner.trainer_for(longer) is trainer and ppo_runner.trainer_for(other_seed) is trainer
+    other_network = dataclasses.replace(config, ppo=dataclasses.replace(config.ppo, policy_hidden_sizes=(64,)))
+    other_seed_count = dataclasses.replace(config, run=dataclasses.replace(config.run, num_seeds=2))
+    for other in (other_network, other_seed_count):
+        assert ppo_runner.trainer_for(other) is not trainer
+    assert ppo_runner.trainer_for(config) is not trainer  # only the last one is kept
