@@ -7,7 +7,8 @@ is ``jit(vmap(agent.iteration))``, so 1..N seeds share one compilation. The
 environments are split over ``run.num_devices`` devices (``mjx_dex.sharding``).
 Everything the next iteration needs is in the agent state, and evaluation keys are
 derived from (seed, iteration), so a run resumed from a checkpoint continues exactly
-as the uninterrupted run would. Run directories written before agents were named
+as the uninterrupted run would. A finished run also saves its policy
+(``RUN_DIR/policy``, ``mjx_dex.policy``). Run directories written before agents were named
 (a ``ppo`` config section, no ``agent_name``) are read as PPO runs (``upgrade_config``).
 
 Compiled programs are reused: ``trainer_for(config)`` keeps the trainer of the last
@@ -33,7 +34,7 @@ import jax.numpy as jnp
 import numpy as np
 from tqdm.auto import tqdm
 
-from mjx_dex import agents, tasks
+from mjx_dex import agents, policy, tasks
 from mjx_dex.checkpoint import Checkpointer, check_compatible
 from mjx_dex.config import to_dict
 from mjx_dex.sharding import DataParallel, make_mesh
@@ -275,6 +276,8 @@ def run(config, resume: str | None = None, run_dir: str | None = None) -> str:
     bar.close()
     writer.close()
     checkpointer.close()
+    if int(train_state.iteration[0]) == total:
+        policy.save(run_dir, config_dict, jax.vmap(trainer.agent.policy)(train_state))
     timing_path = os.path.join(run_dir, "timing.json")
     earlier = {}
     if resume and os.path.exists(timing_path):

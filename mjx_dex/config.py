@@ -115,3 +115,22 @@ def parse_cli_overrides(arguments: Iterable[str]) -> dict[str, str]:
 
 def to_dict(config: Any) -> dict[str, Any]:
     return dataclasses.asdict(config)
+
+
+def from_dict(config_type: type, values: Mapping[str, Any]) -> Any:
+    """``to_dict``'s inverse: the dataclass ``config_type`` from a dict of its fields (as read
+    from JSON: nested sections are dicts, tuples are lists); validated by its ``__post_init__``."""
+    hints = typing.get_type_hints(config_type)
+    known = {f.name for f in dataclasses.fields(config_type) if f.init}
+    unknown = sorted(set(values) - known)
+    if unknown:
+        raise ConfigError(f"{config_type.__name__} has no field(s) {unknown}; its fields: {', '.join(sorted(known))}")
+
+    def convert(value, annotation):
+        if dataclasses.is_dataclass(annotation) and isinstance(value, Mapping):
+            return from_dict(annotation, value)
+        if isinstance(value, list):
+            return tuple(convert(v, None) for v in value)
+        return value
+
+    return config_type(**{name: convert(value, hints.get(name)) for name, value in values.items()})

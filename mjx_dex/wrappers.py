@@ -5,6 +5,9 @@ The training stack, innermost first (``wrap_for_training`` builds it):
     task -> DomainRandomization -> ActionEMA -> ObservationHistory
          -> DivergenceGuard -> EpisodeWrapper -> AutoReset -> VmapWrapper
 
+(``ResidualAction``, when an agent acts as a correction of a frozen policy, goes
+around the task itself.)
+
 Everything inside ``VmapWrapper`` acts on one environment. Episode ends are kept
 apart: ``done`` is termination OR truncation, ``info["truncation"]`` marks time-outs
 (so a trainer bootstraps through them), and ``info["final_obs"]`` holds the
@@ -87,6 +90,26 @@ class ActionEMA(Wrapper):
         filtered = exponential_moving_average(state.info["filtered_action"], action, self.eta)
         next_state = self.env.step(state, filtered)
         return next_state.replace(info={**next_state.info, "filtered_action": filtered})
+
+
+def residual_action(base_action: jax.Array, residual: jax.Array, scale: float) -> jax.Array:
+    """The superimposed action of [li2025pirl]: clip(a_base + scale * a_residual, -1, 1)."""
+    return jnp.clip(base_action + scale * residual, -1.0, 1.0)
+
+
+class ResidualAction(Wrapper):
+    """Acts with ``residual_action(base_policy(obs), action, scale)``: the agent's action is a
+    correction added to a frozen base policy's (``base_policy(obs_dict) -> action``)."""
+
+    def __init__(self, env: Env, base_policy: Callable[[dict], jax.Array], scale: float):
+        if scale <= 0:
+            raise ValueError(f"ResidualAction: scale must be > 0, got {scale}")
+        super().__init__(env)
+        self.base_policy = base_policy
+        self.scale = scale
+
+    def step(self, state: State, action: jax.Array) -> State:
+        return self.env.step(state, residual_action(self.base_policy(state.obs), action, self.scale))
 
 
 class ObservationHistory(Wrapper):

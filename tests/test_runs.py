@@ -84,6 +84,38 @@ def test_an_interrupted_save_leaves_the_last_complete_checkpoint_readable(runs):
     assert int(state.iteration[0]) == 1
 
 
+def test_a_finished_run_saves_its_policy_and_a_fresh_process_acts_as_the_trainer(runs, tmp_path):
+    tmp_path_runs, full, _, _ = runs
+    config = smoke_config(tmp_path_runs, 2)
+    state = final_state(full, config)
+    agent = runner.trainer_for(config).agent
+    obs = jax.tree.map(lambda x: np.asarray(x[0, :4]), state.env_state.obs)
+    expected = np.asarray(agent.act(jax.tree.map(lambda x: x[0], agent.policy(state)), obs))
+    np.savez(tmp_path / "obs.npz", **obs)
+    script = (
+        "import sys, numpy as np; from mjx_dex import policy; "
+        "p = policy.load(sys.argv[1], seed=0); obs = dict(np.load(sys.argv[2])); "
+        "np.save(sys.argv[3], np.asarray(p(obs))); print(p.agent_name, p.task_name)"
+    )
+    result = subprocess.run(
+        [sys.executable, "-c", script, full, str(tmp_path / "obs.npz"), str(tmp_path / "actions.npy")],
+        cwd=REPO, capture_output=True, text=True, timeout=600,
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr[-3000:]
+    assert result.stdout.split()[-2:] == ["ppo", config.task_name]
+    np.testing.assert_array_equal(np.load(tmp_path / "actions.npy"), expected)
+
+
+def test_loading_a_policy_from_a_directory_without_one_or_a_missing_seed_is_refused(runs, tmp_path):
+    from mjx_dex import policy
+
+    _, full, _, _ = runs
+    with pytest.raises(policy.PolicyFileError, match="no saved policy"):
+        policy.load(str(tmp_path))
+    with pytest.raises(policy.PolicyFileError, match="seed 3 out of range, the run trained 1 seed"):
+        policy.load(full, seed=3)
+
+
 def test_cli_lists_experiments_and_refuses_unknown_names(capsys):
     assert main(["--list"]) == 0
     assert "quickstart" in capsys.readouterr().out

@@ -15,6 +15,8 @@ AGENTS = {
     "ppo": "mjx_dex.agents.ppo:PPO",
     "sac": "mjx_dex.agents.sac:SAC",
     "dqn": "mjx_dex.agents.dqn:DQN",
+    "bc": "mjx_dex.agents.bc:BC",
+    "residual_ppo": "mjx_dex.agents.residual_ppo:ResidualPPO",
 }
 
 

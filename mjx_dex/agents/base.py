@@ -16,7 +16,10 @@ never looks inside the state, except through ``per_env``:
   deterministic policy alone (what an evaluation on another task needs);
 - ``per_env(state) -> tree of bool``: which leaves carry the environment axis as
   their leading axis (sharded over devices), the rest is replicated;
-- ``state.iteration``: the number of iterations done (an int32 scalar leaf).
+- ``state.iteration``: the number of iterations done (an int32 scalar leaf);
+- optionally ``policy_template() -> tree of ShapeDtypeStruct``: the structure of
+  ``policy(state)``, for an agent whose ``init`` needs more than the task (behaviour
+  cloning's dataset); ``mjx_dex.policy.load`` otherwise traces it from ``init``.
 
 Its config is a frozen dataclass with ``num_envs``, ``num_iterations``,
 ``num_eval_envs``, the property ``env_steps_per_iteration``, a ``smoke()`` method

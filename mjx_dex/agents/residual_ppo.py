@@ -1,0 +1,63 @@
+"""Residual PPO: PPO learning a correction of a frozen base policy (PPO-GS, [li2025pirl]).
+
+The task sees the superimposed action a = clip(a_base(s) + residual_scale * a_ppo(s),
+-1, 1) (``wrappers.residual_action``), where a_base is a saved policy
+(``mjx_dex.policy``, e.g. behaviour cloning's) and a_ppo is PPO's tanh-Gaussian
+action; PPO itself is unchanged and learns on the task with ``ResidualAction`` around
+it, with the task's own (staged) reward. PPO's policy head starts with a mean near 0
+(output layer scaled by 0.01), so training starts from the base behaviour, perturbed
+by the exploration noise ``init_action_std`` x ``residual_scale``.
+
+``act`` returns the superimposed action (what the task receives), so this agent's
+evaluations and saved policy run on the bare task like any other agent's.
+"""
+
+import dataclasses
+
+import jax
+from brax.envs.base import Env
+
+from mjx_dex import policy as saved_policy
+from mjx_dex.agents import acting
+from mjx_dex.agents.ppo import PPO, PPOConfig
+from mjx_dex.config import check
+from mjx_dex.wrappers import ResidualAction, residual_action
+
+
+@dataclasses.dataclass(frozen=True)
+class ResidualPPOConfig(PPOConfig):
+    """PPO's fields, plus the base policy and the residual's scale."""
+
+    base_policy_dir: str = ""
+    """A finished run directory whose saved policy (``policy/``) is the frozen base."""
+    base_policy_seed: int = 0
+    """Which of that run's seeds is the base."""
+    residual_scale: float = 0.5
+    """PPO's action in [-1, 1] is scaled by this before it is added to the base action."""
+
+    def __post_init__(self):
+        super().__post_init__()
+        check(bool(self.base_policy_dir), "base_policy_dir", "needs a run directory with a saved policy")
+        check(self.base_policy_seed >= 0, "base_policy_seed", f"must be >= 0, got {self.base_policy_seed}")
+        check(self.residual_scale > 0, "residual_scale", f"must be > 0, got {self.residual_scale}")
+
+
+class ResidualPPO(PPO):
+    """PPO on ``ResidualAction(task, base policy)``; evaluations and ``act`` on the bare task."""
+
+    Config = ResidualPPOConfig
+
+    def __init__(self, config: ResidualPPOConfig, task: Env, episode_length: int):
+        try:
+            self.base = saved_policy.load(config.base_policy_dir, config.base_policy_seed)
+        except (FileNotFoundError, saved_policy.PolicyFileError) as error:
+            check(False, "base_policy_dir", str(error))
+        name = getattr(task, "name", None)
+        check(self.base.task_name == name, "base_policy_dir",
+              f"its policy was trained on task {self.base.task_name!r}, this run is on {name!r}")  # fmt: skip
+        super().__init__(config, ResidualAction(task, self.base, config.residual_scale), episode_length)
+        _, self.eval_env = acting.make_envs(task, episode_length)
+
+    def act(self, policy_params: dict, obs: dict) -> jax.Array:
+        """The superimposed deterministic action: base action plus the scaled tanh(mean)."""
+        return residual_action(self.base(obs), super().act(policy_params, obs), self.config.residual_scale)

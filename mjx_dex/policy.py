@@ -1,0 +1,103 @@
+"""Saved policies: what a training run leaves to act with, readable without its trainer.
+
+At the end of a run the runner writes ``RUN_DIR/policy/``:
+
+- ``policy.json``: ``format`` ("mjx_dex.policy"), ``version``, ``agent_name``,
+  ``agent`` (its config), ``task_name``, ``task`` (its config), ``num_seeds``;
+- ``policy.msgpack``: ``flax.serialization`` state dict of every seed's
+  ``agent.policy(state)`` (network parameters, observation statistics, encoders),
+  each array with the seed as its leading axis.
+
+``load(run_dir, seed)`` rebuilds the agent from the saved configs (no training state,
+no dataset, no checkpoint) and returns a ``Policy``: ``policy(obs) -> action`` for a
+batch of observation dicts, jittable, and the task it was trained on.
+"""
+
+import dataclasses
+import json
+import os
+from typing import Any
+
+import jax
+import numpy as np
+from flax import serialization
+
+from mjx_dex import agents, tasks
+from mjx_dex.config import from_dict
+
+FORMAT = "mjx_dex.policy"
+FORMAT_VERSION = 1
+
+
+class PolicyFileError(ValueError):
+    """A run directory without a readable policy, or a policy that does not fit; names the path."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Policy:
+    """A trained deterministic policy (``agent.act`` with its saved parameters)."""
+
+    agent_name: str
+    agent: Any
+    params: Any
+    task_name: str
+    task_config: Any
+    seed: int
+
+    def __call__(self, obs: dict) -> jax.Array:
+        return self.agent.act(self.params, obs)
+
+    def make_task(self):
+        return tasks.make(self.task_name, self.task_config)
+
+
+def save(run_dir: str, config_dict: dict, seed_policies: Any) -> str:
+    """Writes ``seed_policies`` (``vmap(agent.policy)`` of the run's state) under ``run_dir/policy``."""
+    directory = os.path.join(run_dir, "policy")
+    os.makedirs(directory, exist_ok=True)
+    leaves = jax.tree.leaves(seed_policies)
+    header = {
+        "format": FORMAT, "version": FORMAT_VERSION, "agent_name": config_dict["agent_name"], "agent": config_dict["agent"],
+        "task_name": config_dict["task_name"], "task": config_dict["task"], "num_seeds": int(leaves[0].shape[0]),
+    }  # fmt: skip
+    state_dict = jax.tree.map(np.asarray, serialization.to_state_dict(jax.device_get(seed_policies)))
+    with open(os.path.join(directory, "policy.msgpack"), "wb") as f:
+        f.write(serialization.msgpack_serialize(state_dict))
+    with open(os.path.join(directory, "policy.json"), "w") as f:
+        json.dump(header, f, indent=2, sort_keys=True)
+    return directory
+
+
+def template(agent) -> Any:
+    """Shapes and structure of ``agent.policy(state)``: the agent's ``policy_template()``
+    where it has one (an agent whose ``init`` needs more than the task), else traced from
+    ``init`` without running it."""
+    if hasattr(agent, "policy_template"):
+        return agent.policy_template()
+    return jax.eval_shape(lambda key: agent.policy(agent.init(key)), jax.random.PRNGKey(0))
+
+
+def load(run_dir: str, seed: int = 0) -> Policy:
+    """The policy of seed ``seed`` saved in ``run_dir`` (module docstring)."""
+    directory = os.path.join(run_dir, "policy")
+    header_path, params_path = os.path.join(directory, "policy.json"), os.path.join(directory, "policy.msgpack")
+    if not (os.path.exists(header_path) and os.path.exists(params_path)):
+        raise PolicyFileError(f"{run_dir}: no saved policy (policy/policy.json and policy/policy.msgpack); the run has not finished")
+    with open(header_path) as f:
+        header = json.load(f)
+    if header.get("format") != FORMAT or header.get("version") != FORMAT_VERSION:
+        raise PolicyFileError(f"{header_path}: format {header.get('format')!r} version {header.get('version')!r}, this reader reads {FORMAT!r} {FORMAT_VERSION}")
+    if not 0 <= seed < header["num_seeds"]:
+        raise PolicyFileError(f"{run_dir}: seed {seed} out of range, the run trained {header['num_seeds']} seed(s)")
+    task_config = from_dict(type(tasks.default_config(header["task_name"])), header["task"])
+    agent_config = from_dict(agents.config_class(header["agent_name"]), header["agent"])
+    agent = agents.make(header["agent_name"], agent_config, tasks.make(header["task_name"], task_config), task_config.episode_length)
+    with open(params_path, "rb") as f:
+        stored = serialization.msgpack_restore(f.read())
+    one_seed = jax.tree.map(lambda x: np.asarray(x)[seed], stored)
+    shapes = template(agent)
+    params = serialization.from_state_dict(shapes, one_seed)
+    for expected, found in zip(jax.tree.leaves(shapes), jax.tree.leaves(params)):
+        if tuple(expected.shape) != tuple(np.shape(found)):
+            raise PolicyFileError(f"{params_path}: a parameter of shape {np.shape(found)} where the agent has {tuple(expected.shape)}")
+    return Policy(header["agent_name"], agent, params, header["task_name"], task_config, seed)
