@@ -93,7 +93,8 @@ def apply_overrides(config: Any, overrides: Mapping[str, str]) -> Any:
 
 
 def parse_cli_overrides(arguments: Iterable[str]) -> dict[str, str]:
-    """``["--agent.learning_rate", "1e-3", "--seed=2"]`` -> ``{"agent.learning_rate": "1e-3", "seed": "2"}``."""
+    """``["--agent.learning_rate", "1e-3", "--seed=2"]`` -> ``{"agent.learning_rate": "1e-3", "seed": "2"}``;
+    hyphens in names read as underscores (``--num-episodes`` is ``--num_episodes``)."""
     arguments = list(arguments)
     overrides, index = {}, 0
     while index < len(arguments):
@@ -108,7 +109,7 @@ def parse_cli_overrides(arguments: Iterable[str]) -> dict[str, str]:
                 raise ConfigError(f"missing value for --{name}")
             index += 1
             value = arguments[index]
-        overrides[name] = value
+        overrides[name.replace("-", "_")] = value
         index += 1
     return overrides
 

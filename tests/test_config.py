@@ -1,9 +1,11 @@
 """Config validation and command-line overrides: bad input names the field."""
 
+import json
+
 import pytest
 
 from mjx_dex.agents.ppo import PPOConfig
-from mjx_dex.config import ConfigError, apply_overrides, parse_cli_overrides
+from mjx_dex.config import ConfigError, apply_overrides, from_dict, parse_cli_overrides, to_dict
 from mjx_dex.experiments.configs import get_experiment
 from mjx_dex.tasks import HandManipulateConfig
 
@@ -42,11 +44,20 @@ def test_task_config_refuses_unknown_variant_and_bad_posture():
         HandManipulateConfig(ctrl_dt_s=0.04, sim_dt_s=0.03)
 
 
+def test_from_dict_inverts_to_dict_for_nested_configs():
+    config = get_experiment("quickstart")
+    restored = from_dict(type(config.task), json.loads(json.dumps(to_dict(config.task))))
+    assert restored == config.task
+    with pytest.raises(ConfigError, match="has no field"):
+        from_dict(type(config.task), {"no_such_field": 1})
+
+
 def test_overrides_convert_types_and_nest():
     config = get_experiment("quickstart")
     overrides = parse_cli_overrides(
-        ["--agent.learning_rate", "1e-3", "--agent.policy_hidden_sizes=64,64", "--task.variant", "xyz", "--run.progress", "false"]
+        ["--agent.learning_rate", "1e-3", "--agent.policy-hidden-sizes=64,64", "--task.variant", "xyz", "--run.progress", "false"]
     )
+    assert "agent.policy_hidden_sizes" in overrides  # hyphens read as underscores
     updated = apply_overrides(config, overrides)
     assert updated.agent.learning_rate == 1e-3
     assert updated.agent.policy_hidden_sizes == (64, 64)
