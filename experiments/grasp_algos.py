@@ -9,7 +9,7 @@ the agent's config (``*learning_rate``); factor 1 is the comparison itself, the
 others the sensitivity sweep. ``--resume EXPERIMENT_DIR`` continues unfinished runs
 and skips finished ones, so the experiment runs in chunks (``run.stop_after_s``); a
 run directory holding its evaluation counts as finished without its checkpoints
-(``holds_evaluation``), so runs trained elsewhere merge by copying.
+(``runner.holds_final_evaluation``), so runs trained elsewhere merge by copying.
 
 The numbers come from each run's last evaluation (``eval.csv``: the agent's
 ``num_eval_envs`` fresh episodes per seed, deterministic policy; the task's
@@ -25,7 +25,6 @@ the one outcome the paper's headline reports (success) with the univariate ANOVA
 """
 
 import dataclasses
-import json
 import os
 import time
 import warnings
@@ -102,32 +101,11 @@ def run(config: GraspAlgosExperiment, resume: str | None = None) -> str:
         remaining = config.run.stop_after_s - (time.perf_counter() - start)
         if config.run.stop_after_s > 0 and remaining <= 0:
             break
-        if holds_evaluation(run_dir, experiment):
+        if runner.holds_final_evaluation(run_dir, experiment):
             continue
         runner.train_unless_complete(experiment, run_dir, remaining if config.run.stop_after_s > 0 else 0.0)
     write_report(experiment_dir, config)
     return experiment_dir
-
-
-def final_rows(run_dir: str, experiment: Experiment) -> list[dict] | None:
-    """The final evaluation's rows of ``eval.csv`` (one per seed), if the run finished."""
-    path = os.path.join(run_dir, "eval.csv")
-    if not os.path.exists(path):
-        return None
-    rows = [r for r in report.read_csv(path) if int(r["iteration"]) == experiment.agent.num_iterations]
-    return rows or None
-
-
-def holds_evaluation(run_dir: str, experiment: Experiment) -> bool:
-    """Whether ``run_dir`` holds the finished run of ``experiment``: its final evaluation in
-    ``eval.csv`` beside a ``config.json`` of the same training. Checkpoints are not needed:
-    replay buffers make them large, so runs trained on other machines are copied back
-    without them and merge by resuming the experiment directory."""
-    config_path = os.path.join(run_dir, "config.json")
-    if final_rows(run_dir, experiment) is None or not os.path.exists(config_path):
-        return False
-    with open(config_path) as f:
-        return runner.same_training(json.load(f), experiment)
 
 
 def per_seed_success(rows: list[dict], objects: tuple[str, ...]) -> tuple[np.ndarray, dict[str, np.ndarray]]:
@@ -141,14 +119,6 @@ def per_seed_success(rows: list[dict], objects: tuple[str, ...]) -> tuple[np.nda
         succeeded = np.array([r.get(f"eval/success/{name}", 0.0) for r in rows])
         per_object[name] = np.where(drawn > 0, succeeded / np.maximum(drawn, 1e-12), np.nan)
     return overall, per_object
-
-
-def _wall_clock_s(run_dir: str) -> float:
-    path = os.path.join(run_dir, "timing.json")
-    if not os.path.exists(path):
-        return float("nan")
-    with open(path) as f:
-        return float(json.load(f).get("wall_clock_s", float("nan")))
 
 
 def anova_and_tukey(groups: dict[str, np.ndarray]) -> tuple[str, list[str]]:
@@ -178,7 +148,7 @@ def anova_and_tukey(groups: dict[str, np.ndarray]) -> tuple[str, list[str]]:
 def write_report(experiment_dir: str, config: GraspAlgosExperiment) -> str:
     results = {}
     for agent, factor, experiment in config.runs():
-        rows = final_rows(os.path.join(experiment_dir, agent, run_name(factor)), experiment)
+        rows = runner.final_rows(os.path.join(experiment_dir, agent, run_name(factor)), experiment)
         if rows is not None:
             results[(agent, factor)] = per_seed_success(rows, config.task.objects)
     lines = [
@@ -201,7 +171,7 @@ def write_report(experiment_dir: str, config: GraspAlgosExperiment) -> str:
                   "| --- | --- | --- | --- |" + " --- |" * len(objects)]  # fmt: skip
         for agent, (overall, per_object) in base.items():
             cells = [report.format_mean_ci(*report.mean_and_ci95(overall)), f"{PAPER_SUCCESS[agent]:.3f}",
-                     f"{_wall_clock_s(os.path.join(experiment_dir, agent, run_name(1.0))):.0f}"]  # fmt: skip
+                     f"{runner.wall_clock_s(os.path.join(experiment_dir, agent, run_name(1.0))):.0f}"]  # fmt: skip
             cells += ["-" if np.all(np.isnan(per_object[o])) else f"{np.nanmean(per_object[o]):.3f}" for o in objects]
             lines.append(f"| {agent} | " + " | ".join(cells) + " |")
         anova_line, tukey_rows = anova_and_tukey({agent: overall for agent, (overall, _) in base.items()})

@@ -289,3 +289,32 @@ def run(config, resume: str | None = None, run_dir: str | None = None) -> str:
         json.dump({**earlier, **timing}, f, indent=2)
     report.write_report(run_dir, config_dict)
     return run_dir
+
+
+def final_rows(run_dir: str, experiment) -> list[dict] | None:
+    """The final evaluation's rows of ``eval.csv`` (one per seed), if the run finished."""
+    path = os.path.join(run_dir, "eval.csv")
+    if not os.path.exists(path):
+        return None
+    rows = [r for r in report.read_csv(path) if int(r["iteration"]) == experiment.agent.num_iterations]
+    return rows or None
+
+
+def holds_final_evaluation(run_dir: str, experiment) -> bool:
+    """Whether ``run_dir`` holds the finished run of ``experiment``: its final evaluation in
+    ``eval.csv`` beside a ``config.json`` of the same training. Checkpoints are not needed:
+    replay buffers make them large, so runs trained on other machines are copied back
+    without them and merge by resuming the experiment directory."""
+    config_path = os.path.join(run_dir, "config.json")
+    if final_rows(run_dir, experiment) is None or not os.path.exists(config_path):
+        return False
+    with open(config_path) as f:
+        return same_training(json.load(f), experiment)
+
+
+def wall_clock_s(run_dir: str) -> float:
+    path = os.path.join(run_dir, "timing.json")
+    if not os.path.exists(path):
+        return float("nan")
+    with open(path) as f:
+        return float(json.load(f).get("wall_clock_s", float("nan")))

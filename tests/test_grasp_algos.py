@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from mjx_dex.experiments import configs
-from mjx_dex.experiments.grasp_algos import anova_and_tukey, final_rows, run_name, write_report
+from mjx_dex.experiments.grasp_algos import anova_and_tukey, run_name, write_report
+from mjx_dex.experiments.runner import final_rows
 from mjx_dex.experiments.run import main
 
 
