@@ -12,12 +12,14 @@ from mjx_dex.task import MjxTask
 from mjx_dex.tasks.hand_manipulate import HandManipulate, HandManipulateConfig
 from mjx_dex.tasks.kinesthetic_rotate import KinestheticRotate, KinestheticRotateConfig
 from mjx_dex.tasks.prosthetic_grasp import ProstheticGrasp, ProstheticGraspConfig
+from mjx_dex.tasks.space_grasp import SpaceGrasp, SpaceGraspConfig
 
 _REGISTRY: dict[str, tuple[Callable[[Any], MjxTask], type, dict[str, Any]]] = {
     "hand_block": (HandManipulate, HandManipulateConfig, {"object": "block"}),
     "hand_egg": (HandManipulate, HandManipulateConfig, {"object": "egg"}),
     "kinesthetic_rotate": (KinestheticRotate, KinestheticRotateConfig, {}),
     "prosthetic_grasp": (ProstheticGrasp, ProstheticGraspConfig, {}),
+    "space_grasp": (SpaceGrasp, SpaceGraspConfig, {}),
 }
 
 
@@ -59,5 +61,5 @@ def make(name: str, config: Any = None, **overrides: Any) -> MjxTask:
 __all__ = [
     "make", "list_tasks", "default_config",
     "HandManipulate", "HandManipulateConfig", "KinestheticRotate", "KinestheticRotateConfig",
-    "ProstheticGrasp", "ProstheticGraspConfig",
+    "ProstheticGrasp", "ProstheticGraspConfig", "SpaceGrasp", "SpaceGraspConfig",
 ]  # fmt: skip

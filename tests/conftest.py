@@ -9,6 +9,8 @@ CACHE_DIR = os.environ.setdefault("MJX_DEX_COMPILATION_CACHE", os.path.expanduse
 import jax  # noqa: E402
 import pytest  # noqa: E402
 
+import mjx_dex  # noqa: E402, F401  (sets its XLA:CPU flags before a backend starts)
+
 jax.config.update("jax_compilation_cache_dir", CACHE_DIR)
 jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
 jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
@@ -18,8 +20,8 @@ jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
 # first so that pytest-xdist (--dist loadfile, no reordering by test count) starts
 # them on different workers and fills in with the short files.
 SLOW_FILES_FIRST = (
-    "test_kinesthetic_experiment.py", "test_marl.py", "test_grasp_algos.py", "test_runs.py", "test_prosthetic_grasp.py",
-    "test_brax_compat.py", "test_notebooks.py",
+    "test_kinesthetic_experiment.py", "test_marl.py", "test_grasp_algos.py", "test_pirl.py", "test_runs.py",
+    "test_prosthetic_grasp.py", "test_space_grasp.py", "test_brax_compat.py", "test_notebooks.py",
 )  # fmt: skip
 
 
