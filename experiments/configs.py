@@ -129,7 +129,10 @@ def kinesthetic():
 def smoke(config):
     """The same experiment at a size that runs in seconds (tests, CI): every agent config
     section shrinks by its own ``smoke()``, episodes last 10 steps, every iteration is
-    evaluated and checkpointed, comparisons train 2 seeds."""
+    evaluated and checkpointed, comparisons train 2 seeds. An experiment config with its
+    own ``smoke()`` sizes itself."""
+    if callable(getattr(config, "smoke", None)):
+        return config.smoke()
     sections = {f.name: getattr(config, f.name).smoke() for f in dataclasses.fields(config)
                 if callable(getattr(getattr(config, f.name), "smoke", None))}  # fmt: skip
     if hasattr(config, "task"):
@@ -153,16 +156,55 @@ def grasp_algos():
     return GraspAlgosExperiment(
         name="grasp_algos",
         task=default_config("prosthetic_grasp"),
+        # Every agent collects 2048 envs x 16 steps = 32,768 transitions per iteration, so the
+        # three agents share iteration counts, evaluation points and the GPU's batch size;
+        # the replay agents learn from 4096-transition batches (SAC: 128 gradient steps per
+        # iteration, DQN: 64) out of 2^20 transitions (32 iterations, about 1 GB per seed;
+        # every checkpoint holds the buffer, hence the sparse checkpoints).
         ppo=PPOConfig(num_envs=2048, unroll_length=16, num_minibatches=8, num_epochs=4, num_eval_envs=256),
-        # 2^18 transitions: about 0.3 GB per seed here, and every checkpoint holds the buffer
-        sac=SACConfig(num_eval_envs=256, replay_capacity=262_144),
-        dqn=DQNConfig(num_eval_envs=256, replay_capacity=262_144),
-        run=RunConfig(num_seeds=3, eval_every=10, checkpoint_every=10),
+        sac=SACConfig(num_envs=2048, unroll_length=16, batch_size=4096, utd_ratio=16.0, replay_capacity=1_048_576,
+                      min_replay_size=32_768, num_eval_envs=256),
+        dqn=DQNConfig(num_envs=2048, unroll_length=16, batch_size=4096, utd_ratio=8.0, replay_capacity=1_048_576,
+                      min_replay_size=32_768, target_update_period=1, num_eval_envs=256),
+        env_steps=2_000_000,
+        run=RunConfig(num_seeds=3, eval_every=10, checkpoint_every=100),
     )
+
+
+def pirl():
+    """li2025pirl: BC vs BC + residual PPO vs PPO from scratch on space_grasp under increasing target-pose perturbation."""
+    from mjx_dex.agents.bc import BCConfig
+    from mjx_dex.agents.residual_ppo import ResidualPPOConfig
+    from mjx_dex.experiments.collect_demos import CollectDemosConfig
+    from mjx_dex.experiments.pirl import PirlExperiment
+
+    task = default_config("space_grasp", perturbation_levels=(0.5, 1.0, 1.5, 2.0))
+    # the paper's PPO networks (Table 2): actor and critic 128-64, ELU
+    ppo = PPOConfig(num_envs=2048, unroll_length=16, num_minibatches=8, num_epochs=4, num_eval_envs=256,
+                    policy_hidden_sizes=(128, 64), value_hidden_sizes=(128, 64), activation="elu")  # fmt: skip
+    residual_fields = {f.name: getattr(ppo, f.name) for f in dataclasses.fields(ppo)}
+    return PirlExperiment(
+        name="pirl",
+        task=task,
+        # demonstrations at the smallest perturbation, as a teleoperator records them under nominal conditions
+        demos=CollectDemosConfig(name="pirl/demos", task_name="space_grasp", num_episodes=1024, num_envs=1024,
+                                 task=dataclasses.replace(task, perturbation_levels=(0.5,))),  # fmt: skip
+        bc=BCConfig(num_iterations=100, batch_size=512, num_eval_envs=256),
+        residual_ppo=ResidualPPOConfig(**{**residual_fields, "init_action_std": 0.3}, residual_scale=0.5),
+        ppo=ppo,
+        run=RunConfig(num_seeds=3, eval_every=10, checkpoint_every=50),
+        env_steps=10_000_000,
+    )
+
+
+def collect_demos():
+    """Scripted-expert demonstrations of space_grasp in the mjx_dex.demos format (--num-episodes N): pirl's."""
+    return dataclasses.replace(pirl().demos, name="collect_demos")
 
 
 EXPERIMENTS: dict[str, Callable[[], Any]] = {
     "quickstart": quickstart, "marl_vs_single": marl_vs_single, "kinesthetic": kinesthetic, "grasp_algos": grasp_algos,
+    "collect_demos": collect_demos, "pirl": pirl,
 }  # fmt: skip
 
 

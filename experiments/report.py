@@ -121,6 +121,21 @@ def plot_bars(values: dict[str, dict[str, np.ndarray]], path: str, title: str, y
     plt.close(figure)
 
 
+def plot_lines(lines: dict[str, tuple[list, list]], path: str, title: str, xlabel: str, ylabel: str) -> None:
+    """One marked line per name, ``lines[name] = (x values, y values)``."""
+    figure, axis = plt.subplots(figsize=(5.2, 3.6))
+    for name, (x, y) in lines.items():
+        axis.plot(x, y, marker="o", label=name)
+    axis.set_xlabel(xlabel)
+    axis.set_ylabel(ylabel)
+    axis.set_title(title)
+    axis.grid(alpha=0.3)
+    axis.legend()
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+
+
 def write_report(run_dir: str, config: dict) -> str:
     """Writes ``learning_curve.png`` and ``report.md`` into ``run_dir``; returns the report path."""
     eval_rows = read_csv(os.path.join(run_dir, "eval.csv"))

@@ -73,7 +73,8 @@ class BCConfig:
 
     def __post_init__(self):
         check(bool(self.demos_path), "demos_path", "needs the path of a demonstration file")
-        for name in ("num_iterations", "batch_size", "num_eval_envs"):
+        check(self.num_iterations >= 0, "num_iterations", f"must be >= 0, got {self.num_iterations}")
+        for name in ("batch_size", "num_eval_envs"):
             check(getattr(self, name) >= 1, name, f"must be >= 1, got {getattr(self, name)}")
         check(self.num_envs == 0, "num_envs", f"behaviour cloning steps no training environment, got {self.num_envs}")
         check(self.learning_rate > 0, "learning_rate", f"must be > 0, got {self.learning_rate}")

@@ -29,7 +29,8 @@ class ResidualPPOConfig(PPOConfig):
     """PPO's fields, plus the base policy and the residual's scale."""
 
     base_policy_dir: str = ""
-    """A finished run directory whose saved policy (``policy/``) is the frozen base."""
+    """A finished run directory whose saved policy (``policy/``) is the frozen base; needed
+    when the agent is built (an experiment may fill it in, as ``pirl`` does)."""
     base_policy_seed: int = 0
     """Which of that run's seeds is the base."""
     residual_scale: float = 0.5
@@ -37,7 +38,6 @@ class ResidualPPOConfig(PPOConfig):
 
     def __post_init__(self):
         super().__post_init__()
-        check(bool(self.base_policy_dir), "base_policy_dir", "needs a run directory with a saved policy")
         check(self.base_policy_seed >= 0, "base_policy_seed", f"must be >= 0, got {self.base_policy_seed}")
         check(self.residual_scale > 0, "residual_scale", f"must be > 0, got {self.residual_scale}")
 
@@ -48,6 +48,7 @@ class ResidualPPO(PPO):
     Config = ResidualPPOConfig
 
     def __init__(self, config: ResidualPPOConfig, task: Env, episode_length: int):
+        check(bool(config.base_policy_dir), "base_policy_dir", "needs a run directory with a saved policy")
         try:
             self.base = saved_policy.load(config.base_policy_dir, config.base_policy_seed)
         except (FileNotFoundError, saved_policy.PolicyFileError) as error:

@@ -1,0 +1,194 @@
+"""[li2025pirl]: behaviour cloning vs BC + residual PPO (PIRL) vs PPO from scratch on ``space_grasp``.
+
+A ``PirlExperiment`` runs, in ``EXPERIMENT_DIR``:
+
+1. ``demos/``: ``demos.num_episodes`` episodes of the task's scripted expert
+   (``experiments.collect_demos``) on the demonstration task ``demos.task``, the
+   successful ones kept: the stand-in for the paper's teleoperated demonstrations;
+2. ``bc/``: behaviour cloning on them (``mjx_dex.agents.bc``, the paper's 15-128-64
+   MLP), ``run.num_seeds`` seeds;
+3. ``residual_ppo/``: PPO-GS, PPO learning a residual added to the frozen BC policy of
+   ``bc`` seed ``residual_ppo.base_policy_seed`` (``mjx_dex.agents.residual_ppo``),
+   with the task's staged reward, ``env_steps`` per seed;
+4. ``ppo/``: PPO from scratch with the same budget and networks.
+
+Every method is trained and evaluated on ``task``, whose reset draws a perturbation
+level per episode from ``task.perturbation_levels`` (multiples of the tool's position
+and orientation noise), so each final evaluation (the agent's ``num_eval_envs``
+episodes per seed, deterministic policy, ``eval.csv``) gives the success rate per
+level (``eval/success/level_K`` over ``eval/perturbation/level_K``) without another
+compiled program. ``report.md``: success per method overall and per level (mean over
+seeds ± 95% CI) beside the paper's (PIRL 89.5%, BC 75.0%), the success-vs-perturbation
+plot and the training curves. ``--resume EXPERIMENT_DIR`` continues in chunks
+(``run.stop_after_s``); a finished run directory counts without its checkpoints
+(``runner.holds_final_evaluation``), so runs trained elsewhere merge by copying.
+
+Reading of the paper: its demonstrations are teleoperated under nominal conditions
+and its tests perturb the target pose at random; here the demonstrations come from
+the perturbation levels of ``demos.task`` (default: the smallest) and the learners
+train and are tested on all levels of ``task``. All residual-PPO seeds share one BC
+base policy (one seed of ``bc``), since the frozen base is part of the compiled
+program; the report gives that seed's own success beside the BC mean.
+"""
+
+import dataclasses
+import json
+import os
+import time
+from typing import Any
+
+import numpy as np
+
+from mjx_dex import demos as demo_store
+from mjx_dex.agents.bc import BCConfig
+from mjx_dex.agents.ppo import PPOConfig
+from mjx_dex.agents.residual_ppo import ResidualPPOConfig
+from mjx_dex.config import check
+from mjx_dex.experiments import collect_demos, report, runner
+from mjx_dex.experiments.configs import Experiment, RunConfig
+
+METHODS = ("bc", "residual_ppo", "ppo")
+PAPER_SUCCESS = {"bc": 0.750, "residual_ppo": 0.895}
+"""Grasp success under random target-pose perturbation in [li2025pirl] (PIRL = BC + residual PPO)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class PirlExperiment:
+    """BC, BC + residual PPO and PPO from scratch on ``space_grasp`` (module docstring)."""
+
+    name: str
+    task: Any
+    demos: collect_demos.CollectDemosConfig
+    bc: BCConfig
+    residual_ppo: ResidualPPOConfig
+    ppo: PPOConfig
+    run: RunConfig
+    env_steps: int = 20_000_000
+    """Environment steps per seed of residual PPO and of PPO from scratch."""
+
+    def __post_init__(self):
+        check(self.env_steps >= 1, "env_steps", f"must be >= 1, got {self.env_steps}")
+        check(self.demos.task_name == "space_grasp", "demos.task_name", f"must be 'space_grasp', got {self.demos.task_name!r}")
+
+    def smoke(self) -> "PirlExperiment":
+        """Seconds on a CPU: short episodes for the learners, a few expert episodes, tiny agents."""
+        task = dataclasses.replace(self.task, episode_length=10)
+        return dataclasses.replace(
+            self, task=task, demos=self.demos.smoke(), bc=self.bc.smoke(), residual_ppo=self.residual_ppo.smoke(),
+            ppo=self.ppo.smoke(), env_steps=64, run=dataclasses.replace(self.run, eval_every=1, checkpoint_every=1, num_seeds=2),
+        )  # fmt: skip
+
+    def runs(self, experiment_dir: str) -> list[tuple[str, Experiment]]:
+        """(method, Experiment) in training order; the paths inside depend on ``experiment_dir``."""
+        def budget(agent):
+            return dataclasses.replace(agent, num_iterations=max(1, self.env_steps // agent.env_steps_per_iteration))
+
+        bc = dataclasses.replace(self.bc, demos_path=os.path.join(experiment_dir, "demos", "demos.npz"))
+        residual = budget(dataclasses.replace(self.residual_ppo, base_policy_dir=os.path.join(experiment_dir, "bc")))
+        agents = {"bc": bc, "residual_ppo": residual, "ppo": budget(self.ppo)}
+        return [
+            (method, Experiment(name=f"{self.name}/{method}", task_name="space_grasp", task=self.task, agent_name=method,
+                                agent=agents[method], run=self.run))  # fmt: skip
+            for method in METHODS
+        ]
+
+
+def run(config: PirlExperiment, resume: str | None = None) -> str:
+    """Collects the demonstrations, trains the methods in order (resuming unfinished ones), writes the report."""
+    experiment_dir = runner.open_experiment_dir(config, resume)
+    start = time.perf_counter()
+    demos_path = os.path.join(experiment_dir, "demos", "demos.npz")
+    if not os.path.exists(demos_path):
+        data, summary = collect_demos.collect(config.demos)
+        demo_store.save(demos_path, data)
+        with open(os.path.join(experiment_dir, "demos", "summary.json"), "w") as f:
+            json.dump(summary, f, indent=2)
+    for method, experiment in config.runs(experiment_dir):
+        run_dir = os.path.join(experiment_dir, method)
+        remaining = config.run.stop_after_s - (time.perf_counter() - start)
+        if config.run.stop_after_s > 0 and remaining <= 0:
+            break
+        if runner.holds_final_evaluation(run_dir, experiment):
+            continue
+        runner.train_unless_complete(experiment, run_dir, remaining if config.run.stop_after_s > 0 else 0.0)
+        if not runner.is_complete(run_dir, experiment):
+            break  # residual PPO needs BC's finished policy; later methods wait for the next chunk
+    write_report(experiment_dir, config)
+    return experiment_dir
+
+
+def per_level_success(rows: list[dict], num_levels: int) -> tuple[np.ndarray, np.ndarray]:
+    """Per-seed success overall (seeds,) and per perturbation level (levels, seeds; nan where
+    no episode drew the level) of a final evaluation."""
+    rows = sorted(rows, key=lambda r: r["seed"])
+    overall = np.array([r["eval/success"] for r in rows])
+    levels = []
+    for k in range(num_levels):
+        drawn = np.array([r.get(f"eval/perturbation/level_{k}", 0.0) for r in rows])
+        succeeded = np.array([r.get(f"eval/success/level_{k}", 0.0) for r in rows])
+        levels.append(np.where(drawn > 0, succeeded / np.maximum(drawn, 1e-12), np.nan))
+    return overall, np.array(levels)
+
+
+def nan_mean(values: np.ndarray) -> float:
+    """Mean of the finite values (seeds whose evaluation drew the level); nan if none."""
+    finite = values[np.isfinite(values)]
+    return float(finite.mean()) if finite.size else float("nan")
+
+
+def write_report(experiment_dir: str, config: PirlExperiment) -> str:
+    levels = config.task.perturbation_levels
+    results, curves = {}, {}
+    for method, experiment in config.runs(experiment_dir):
+        run_dir = os.path.join(experiment_dir, method)
+        rows = runner.final_rows(run_dir, experiment)
+        if rows is not None:
+            results[method] = per_level_success(rows, len(levels))
+        if method != "bc" and os.path.exists(os.path.join(run_dir, "eval.csv")):
+            curves[method] = report.read_csv(os.path.join(run_dir, "eval.csv"))
+    task = config.task
+    lines = [
+        f"# {config.name}", "",
+        f"space_grasp; tool position noise +-{task.position_noise_m} m per axis and orientation noise +-"
+        f"{task.orientation_noise_rad} rad, scaled per episode by a level drawn from {list(levels)}; "
+        f"{config.run.num_seeds} seeds per method (base seed {config.run.seed}); residual PPO and PPO "
+        f"{config.env_steps} env steps per seed; BC {config.bc.num_iterations} epochs on the demonstrations. "
+        "Final evaluation: each method's `num_eval_envs` episodes per seed with its deterministic policy. "
+        "Success: mean over seeds ± 95% confidence interval (Student t).", "",
+    ]  # fmt: skip
+    summary_path = os.path.join(experiment_dir, "demos", "summary.json")
+    if os.path.exists(summary_path):
+        with open(summary_path) as f:
+            summary = json.load(f)
+        lines += [f"Demonstrations: {summary['kept']} of {summary['episodes']} expert episodes kept (expert success "
+                  f"{summary['expert_success']:.3f}, mean length {summary['mean_length']:.1f} steps).", ""]  # fmt: skip
+    if not results:
+        lines.append("No method has finished yet: no evaluation.")
+    else:
+        lines += ["| method | success | paper | " + " | ".join(f"level x{v:g}" for v in levels) + " |",
+                  "| --- | --- | --- |" + " --- |" * len(levels)]  # fmt: skip
+        for method, (overall, per_level) in results.items():
+            cells = [report.format_mean_ci(*report.mean_and_ci95(overall)),
+                     f"{PAPER_SUCCESS[method]:.3f}" if method in PAPER_SUCCESS else "-"]  # fmt: skip
+            cells += ["-" if np.all(np.isnan(row)) else f"{nan_mean(row):.3f}" for row in per_level]
+            lines.append(f"| {method} | " + " | ".join(cells) + " |")
+        if "bc" in results:
+            seed = config.residual_ppo.base_policy_seed
+            lines += ["", f"The residual runs' base is BC seed {seed}: success {results['bc'][0][seed]:.3f}."]
+        if "bc" in results and "residual_ppo" in results:
+            gain = results["residual_ppo"][0].mean() - results["bc"][0].mean()
+            lines += [f"Residual PPO minus BC: {gain:+.3f} (paper: +0.145)."]
+        lines.append("")
+        report.plot_lines(
+            {m: (list(levels), [nan_mean(r) for r in per_level]) for m, (_, per_level) in results.items()},
+            os.path.join(experiment_dir, "success_vs_perturbation.png"), config.name, "perturbation level", "success",
+        )  # fmt: skip
+        lines += ["![success vs perturbation](success_vs_perturbation.png)", ""]
+    if curves:
+        metrics = [m for m in ("eval/success", "eval/episode/return", "eval/phase") if m in next(iter(curves.values()))[0]]
+        report.plot_comparison(curves, metrics, os.path.join(experiment_dir, "training.png"), f"{config.name}: training")
+        lines += ["![training curves](training.png)", ""]
+    path = os.path.join(experiment_dir, "report.md")
+    with open(path, "w") as f:
+        f.write("\n".join(lines) + "\n")
+    return path
