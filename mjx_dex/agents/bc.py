@@ -47,7 +47,9 @@ from mjx_dex.models.networks import MLP
 class BCConfig:
     """Behaviour-cloning hyper-parameters."""
 
-    RESUMABLE_FIELDS: ClassVar[tuple[str, ...]] = ("num_iterations",)
+    RESUMABLE_FIELDS: ClassVar[tuple[str, ...]] = ("num_iterations", "demos_path")
+    """``demos_path`` may change on resume: a run directory moved with its dataset (the
+    dataset itself is in the checkpoint)."""
 
     demos_path: str = "demos/space_grasp.npz"
     """The demonstration file (``mjx_dex.demos`` format; ``experiments.run collect_demos`` writes one)."""

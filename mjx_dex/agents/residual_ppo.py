@@ -13,6 +13,7 @@ evaluations and saved policy run on the bare task like any other agent's.
 """
 
 import dataclasses
+from typing import ClassVar
 
 import jax
 from brax.envs.base import Env
@@ -27,6 +28,10 @@ from mjx_dex.wrappers import ResidualAction, residual_action
 @dataclasses.dataclass(frozen=True)
 class ResidualPPOConfig(PPOConfig):
     """PPO's fields, plus the base policy and the residual's scale."""
+
+    RESUMABLE_FIELDS: ClassVar[tuple[str, ...]] = ("num_iterations", "base_policy_dir")
+    """``base_policy_dir`` may change on resume: an experiment directory moved or merged
+    from another machine (the base policy must be the same one)."""
 
     base_policy_dir: str = ""
     """A finished run directory whose saved policy (``policy/``) is the frozen base; needed
