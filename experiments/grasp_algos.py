@@ -111,13 +111,8 @@ def run(config: GraspAlgosExperiment, resume: str | None = None) -> str:
 def per_seed_success(rows: list[dict], objects: tuple[str, ...]) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     """Per-seed success of the final evaluation, and per object the per-seed success of the
     episodes that drew it (``eval/success/NAME`` over ``eval/object/NAME``; nan if none did)."""
-    rows = sorted(rows, key=lambda r: r["seed"])
-    overall = np.array([r["eval/success"] for r in rows])
-    per_object = {}
-    for name in objects:
-        drawn = np.array([r.get(f"eval/object/{name}", 0.0) for r in rows])
-        succeeded = np.array([r.get(f"eval/success/{name}", 0.0) for r in rows])
-        per_object[name] = np.where(drawn > 0, succeeded / np.maximum(drawn, 1e-12), np.nan)
+    overall = np.array([r["eval/success"] for r in sorted(rows, key=lambda r: r["seed"])])
+    per_object = {name: report.per_seed_rate(rows, f"eval/success/{name}", f"eval/object/{name}") for name in objects}
     return overall, per_object
 
 

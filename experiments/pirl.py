@@ -120,13 +120,8 @@ def run(config: PirlExperiment, resume: str | None = None) -> str:
 def per_level_success(rows: list[dict], num_levels: int) -> tuple[np.ndarray, np.ndarray]:
     """Per-seed success overall (seeds,) and per perturbation level (levels, seeds; nan where
     no episode drew the level) of a final evaluation."""
-    rows = sorted(rows, key=lambda r: r["seed"])
-    overall = np.array([r["eval/success"] for r in rows])
-    levels = []
-    for k in range(num_levels):
-        drawn = np.array([r.get(f"eval/perturbation/level_{k}", 0.0) for r in rows])
-        succeeded = np.array([r.get(f"eval/success/level_{k}", 0.0) for r in rows])
-        levels.append(np.where(drawn > 0, succeeded / np.maximum(drawn, 1e-12), np.nan))
+    overall = np.array([r["eval/success"] for r in sorted(rows, key=lambda r: r["seed"])])
+    levels = [report.per_seed_rate(rows, f"eval/success/level_{k}", f"eval/perturbation/level_{k}") for k in range(num_levels)]
     return overall, np.array(levels)
 
 

@@ -46,6 +46,15 @@ def mean_and_ci95(values) -> tuple[float, float]:
     return float(values.mean()), float(half_width)
 
 
+def per_seed_rate(rows: list[dict], succeeded_key: str, drawn_key: str) -> np.ndarray:
+    """Per seed (rows sorted by seed), ``rows[succeeded_key] / rows[drawn_key]``: the success
+    rate of the episodes that drew a category (nan for a seed where none did)."""
+    rows = sorted(rows, key=lambda r: r["seed"])
+    drawn = np.array([r.get(drawn_key, 0.0) for r in rows])
+    succeeded = np.array([r.get(succeeded_key, 0.0) for r in rows])
+    return np.where(drawn > 0, succeeded / np.maximum(drawn, 1e-12), np.nan)
+
+
 def by_iteration(rows: list[dict], metric: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(env_steps, mean, ci95) of ``metric`` over seeds, per logged iteration."""
     grouped = defaultdict(list)
