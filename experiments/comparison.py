@@ -52,7 +52,7 @@ class ComparisonExperiment:
     """The PPO config every variant starts from."""
     run: RunConfig
     coefficients: tuple[float, float, float] = (1.0, 0.05, 0.1)
-    """(b1, b2, b3) of seed 000 eq. (5) for r_ext, r_hand, r_unc."""
+    """(b1, b2, b3) of tams2018inhand eq. (5) for r_ext, r_hand, r_unc."""
     task_variant: str = "rotate_z"
     episode_length: int = 100
     metrics: tuple[str, ...] = ("eval/episode/return/ext", "eval/episode/return/hand", "eval/success")

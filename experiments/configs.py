@@ -31,6 +31,9 @@ class RunConfig:
     """If > 0: checkpoint and stop once this many seconds have passed (continue with --resume)."""
     num_devices: int = 0
     """Devices the environments are split over (``--devices``); 0: all of them."""
+    filmstrip: bool = True
+    """At the end, film one evaluation episode of the best seed into ``filmstrip.png`` (in the report;
+    skipped with a warning where no OpenGL backend renders, ``mjx_dex.render``)."""
 
     def __post_init__(self):
         check(self.num_seeds >= 1, "num_seeds", f"must be >= 1, got {self.num_seeds}")
@@ -67,7 +70,7 @@ def quickstart() -> Experiment:
     """A small PPO run on hand_block (rotate_z) that finishes on a laptop CPU in minutes.
 
     19k environment steps: far too few to learn reorientation itself (that takes
-    millions), so the posture term of seed 000 eq. (2) is weighted up (hand_weight 1.0
+    millions), so the posture term of tams2018inhand eq. (2) is weighted up (hand_weight 1.0
     instead of 0.05): the policy learns to hold the block in a precision grasp, which
     the evaluation's ``episode/return/hand`` shows within the budget (on CPU, 2026-12-16:
     -121 before training, -95 after 15 iterations, -76 after 30). Compilation is about
@@ -94,7 +97,7 @@ def quickstart() -> Experiment:
 
 
 def marl_vs_single():
-    """Seed 000: multi-critic (ext, hand, unc) vs single critic on the composite vs plain PPO, hand_block and hand_egg."""
+    """tams2018inhand: multi-critic (ext, hand, unc) vs single critic on the composite vs plain PPO, hand_block and hand_egg."""
     from mjx_dex.experiments.comparison import ComparisonExperiment
 
     return ComparisonExperiment(
@@ -107,9 +110,9 @@ def marl_vs_single():
 
 
 def kinesthetic():
-    """Seed 004: proprioception vs + kinesthesia vs + kinesthesia with PCA; seen objects, unseen mass, unseen CoM.
+    """ahn2025kinesthetic: proprioception vs + kinesthesia vs + kinesthesia with PCA; seen objects, unseen mass, unseen CoM.
 
-    The critic reads the policy's observation (``value_obs_key="state"``): seed 004's
+    The critic reads the policy's observation (``value_obs_key="state"``): ahn2025kinesthetic's
     baselines differ only in their observation modalities, and a critic told the
     object's mass and CoM would blur exactly that difference.
     """
@@ -139,7 +142,8 @@ def smoke(config):
         sections["task"] = dataclasses.replace(config.task, episode_length=10)
     else:
         sections["episode_length"] = 10
-    sections["run"] = dataclasses.replace(config.run, eval_every=1, checkpoint_every=1, num_seeds=2 if hasattr(config, "agents") else 1)
+    sections["run"] = dataclasses.replace(config.run, eval_every=1, checkpoint_every=1, num_seeds=2 if hasattr(config, "agents") else 1,
+                                          filmstrip=False)  # fmt: skip
     if hasattr(config, "eval_rollouts"):
         sections["eval_rollouts"] = 4
     if hasattr(config, "env_steps"):  # a budget in env steps: 64 = 2 to 4 smoke iterations of each agent
@@ -148,7 +152,7 @@ def smoke(config):
 
 
 def grasp_algos():
-    """Seed 001: SAC vs PPO vs DQN grasping with a prosthetic hand at one env-step budget, with a learning-rate sweep."""
+    """odeyemi2024prosthetic: SAC vs PPO vs DQN grasping with a prosthetic hand at one env-step budget, with a learning-rate sweep."""
     from mjx_dex.agents.dqn import DQNConfig
     from mjx_dex.agents.sac import SACConfig
     from mjx_dex.experiments.grasp_algos import GraspAlgosExperiment

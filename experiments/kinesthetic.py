@@ -1,4 +1,4 @@
-"""Seed 004: proprioception vs + kinesthesia vs + kinesthesia with PCA on ``kinesthetic_rotate``.
+"""ahn2025kinesthetic: proprioception vs + kinesthesia vs + kinesthesia with PCA on ``kinesthetic_rotate``.
 
 A ``KinestheticExperiment`` trains one PPO run per observation mode with the same
 budget on the training object set (``run.num_seeds`` seeds vmapped per run), written
@@ -48,12 +48,12 @@ SEED_004_TABLE_II = {
     "proprio_kin": {"train": 5.01, "unseen_mass": 3.73, "unseen_com": 3.35},
     "proprio_kin_pca": {"train": 6.78, "unseen_mass": 6.87, "unseen_com": 6.95},
 }
-"""Successful manipulations per 5 s rollout (means) in seed 004's Table II."""
+"""Successful manipulations per 5 s rollout (means) in ahn2025kinesthetic's Table II."""
 
 
 @dataclasses.dataclass(frozen=True)
 class KinestheticExperiment:
-    """Observation modes of seed 004 trained with one PPO budget and evaluated on object sets."""
+    """Observation modes of ahn2025kinesthetic trained with one PPO budget and evaluated on object sets."""
 
     name: str
     task: KinestheticRotateConfig
@@ -62,7 +62,7 @@ class KinestheticExperiment:
     modes: tuple[str, ...] = tuple(MODES)
     eval_sets: tuple[str, ...] = ("train", "unseen_mass", "unseen_com")
     eval_rollouts: int = 500
-    """Evaluation rollouts per seed and object set (seed 004: 500)."""
+    """Evaluation rollouts per seed and object set (ahn2025kinesthetic: 500)."""
 
     def __post_init__(self):
         check(len(self.modes) >= 1, "modes", "needs at least one mode")
@@ -224,7 +224,7 @@ def write_report(experiment_dir: str, config: KinestheticExperiment) -> str:
         lines += [
             "## Successful goal orientations per 5 s rollout (Table II analogue)",
             "",
-            "Mean ± std over all rollouts of all seeds; in brackets, seed 004's mean.",
+            "Mean ± std over all rollouts of all seeds; in brackets, ahn2025kinesthetic's mean.",
             "",
             "| mode | " + " | ".join(sets) + " |",
             "| --- |" + " --- |" * len(sets),
@@ -242,7 +242,7 @@ def write_report(experiment_dir: str, config: KinestheticExperiment) -> str:
                 cells.append(report.format_mean_ci(mean, ci))
             lines.append(f"| {mode} | " + " | ".join(cells) + " |")
         if "proprio" in results:
-            lines += ["", "Ratio of mean successes to `proprio` (seed 004's ratio in brackets):", "",
+            lines += ["", "Ratio of mean successes to `proprio` (ahn2025kinesthetic's ratio in brackets):", "",
                       "| mode | " + " | ".join(sets) + " |", "| --- |" + " --- |" * len(sets)]  # fmt: skip
             for mode, by_set in results.items():
                 cells = []

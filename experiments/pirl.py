@@ -75,7 +75,7 @@ class PirlExperiment:
         task = dataclasses.replace(self.task, episode_length=10)
         return dataclasses.replace(
             self, task=task, demos=self.demos.smoke(), bc=self.bc.smoke(), residual_ppo=self.residual_ppo.smoke(),
-            ppo=self.ppo.smoke(), env_steps=64, run=dataclasses.replace(self.run, eval_every=1, checkpoint_every=1, num_seeds=2),
+            ppo=self.ppo.smoke(), env_steps=64, run=dataclasses.replace(self.run, eval_every=1, checkpoint_every=1, num_seeds=2, filmstrip=False),
         )  # fmt: skip
 
     def runs(self, experiment_dir: str) -> list[tuple[str, Experiment]]:

@@ -182,6 +182,9 @@ def write_report(run_dir: str, config: dict) -> str:
             timing = json.load(f)
         lines += ["", "## Timing", ""] + [f"- {k}: {v:.1f}" for k, v in sorted(timing.items())]
     lines += ["", "![learning curve](learning_curve.png)", ""]
+    if os.path.exists(os.path.join(run_dir, "filmstrip.png")):
+        lines += ["## Best seed's policy", "", "One evaluation episode of the seed with the highest final return.", "",
+                  "![best policy](filmstrip.png)", ""]  # fmt: skip
     path = os.path.join(run_dir, "report.md")
     with open(path, "w") as f:
         f.write("\n".join(lines))

@@ -8,6 +8,7 @@ overridden (``--agent.learning_rate 1e-3``, ``--task.variant xyz``, ``--run.num_
 
 import argparse
 import dataclasses
+import json
 import os
 import sys
 
@@ -15,7 +16,7 @@ import jax
 
 from mjx_dex import agents
 from mjx_dex.checkpoint import CheckpointMismatch
-from mjx_dex.config import ConfigError, apply_overrides, field_names, parse_cli_overrides
+from mjx_dex.config import ConfigError, apply_overrides, describe_fields, field_names, parse_cli_overrides
 from mjx_dex.experiments import collect_demos, comparison, configs, grasp_algos, kinesthetic, pirl, runner
 from mjx_dex.tasks import default_config
 
@@ -46,8 +47,23 @@ def resolve_config(name: str, overrides: dict[str, str], smoke: bool = False):
     return apply_overrides(config, overrides)
 
 
+def resume_config(config, run_dir: str, overrides: dict[str, str]):
+    """The config to resume ``run_dir`` with. A single run (``Experiment``) continues with the
+    config it was trained with (its ``config.json``) and the command line's overrides; the
+    runner then refuses any that may not change on resume. A directory of another
+    experiment is refused by name."""
+    with open(os.path.join(run_dir, "config.json")) as f:
+        saved_name = json.load(f).get("name")
+    if saved_name != config.name:
+        raise ConfigError(f"{run_dir} is a run of experiment {saved_name!r}, not {config.name!r}")
+    if not isinstance(config, configs.Experiment):
+        return config
+    return apply_overrides(runner.saved_experiment(run_dir), overrides)
+
+
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m experiments.run", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="python -m experiments.run", description=__doc__.splitlines()[0], add_help=False)
+    parser.add_argument("-h", "--help", action="store_true", help="show this help; with NAME, also every config field")
     parser.add_argument("name", nargs="?", help="experiment name (see --list)")
     parser.add_argument("--list", action="store_true", help="list the experiments and exit")
     parser.add_argument("--smoke", action="store_true", help="tiny budget (seconds), for tests")
@@ -61,10 +77,20 @@ def main(argv: list[str] | None = None) -> int:
         for name in sorted(configs.EXPERIMENTS):
             print(f"{name}: {configs.EXPERIMENTS[name].__doc__.strip().splitlines()[0]}")
         return 0
+    if args.help:
+        parser.print_help()
+        if args.name:
+            print(f"\nconfig fields of {args.name} (--FIELD VALUE; the values shown are this experiment's):")
+            for name, type_name, value, doc in describe_fields(resolve_config(args.name, {}, smoke=args.smoke)):
+                print(f"  --{name} ({type_name}, {value})" + (f"\n      {doc}" if doc else ""))
+        return 0
     if not args.name:
         parser.error("an experiment name is required; use --list to see them")
     try:
-        config = resolve_config(args.name, parse_cli_overrides(rest), smoke=args.smoke)
+        overrides = parse_cli_overrides(rest)
+        config = resolve_config(args.name, overrides, smoke=args.smoke)
+        if args.resume and os.path.exists(os.path.join(args.resume, "config.json")):
+            config = resume_config(config, args.resume, overrides)
     except (ConfigError, ValueError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2

@@ -27,6 +27,7 @@ import dataclasses
 import datetime
 import json
 import os
+import sys
 import time
 
 import jax
@@ -36,13 +37,14 @@ from tqdm.auto import tqdm
 
 from mjx_dex import agents, policy, tasks
 from mjx_dex.checkpoint import Checkpointer, check_compatible
-from mjx_dex.config import to_dict
+from mjx_dex.config import from_dict, to_dict
 from mjx_dex.sharding import DataParallel, make_mesh
 from mjx_dex.experiments import report
+from mjx_dex.experiments.configs import Experiment, RunConfig
 
 # Run fields that may change when resuming (how the run is recorded); the agent's
 # config names its own (``RESUMABLE_FIELDS``, e.g. ``num_iterations``).
-RESUMABLE_RUN_FIELDS = ("eval_every", "checkpoint_every", "output_dir", "progress", "stop_after_s", "num_devices")
+RESUMABLE_RUN_FIELDS = ("eval_every", "checkpoint_every", "output_dir", "progress", "stop_after_s", "num_devices", "filmstrip")
 COMPARED_SECTIONS = ["name", "task_name", "task", "agent_name", "agent", "run"]
 
 
@@ -53,11 +55,33 @@ def build_agent(config):
 
 def upgrade_config(config_dict: dict) -> dict:
     """A saved config in today's layout: one written before agents were named holds its
-    PPO config under ``ppo`` and no ``agent_name``; it is read as ``agent_name="ppo"``."""
+    PPO config under ``ppo`` and no ``agent_name``; it is read as ``agent_name="ppo"``.
+    Fields added since the run was saved take their defaults (the task and agent sections
+    are read back through their dataclasses), so such a run still compares equal to the
+    same training today."""
     if "ppo" in config_dict and "agent" not in config_dict:
         upgraded = {k: v for k, v in config_dict.items() if k != "ppo"}
-        return {**upgraded, "agent_name": "ppo", "agent": config_dict["ppo"]}
+        config_dict = {**upgraded, "agent_name": "ppo", "agent": config_dict["ppo"]}
+    sections = {"task": lambda: type(tasks.default_config(config_dict["task_name"])),
+                "agent": lambda: agents.config_class(config_dict["agent_name"])}  # fmt: skip
+    for section, config_type in sections.items():
+        try:
+            config_dict = {**config_dict, section: to_dict(from_dict(config_type(), config_dict[section]))}
+        except (KeyError, TypeError, ValueError):
+            pass  # not an agent run's config, or a field since removed: compared as saved
     return config_dict
+
+
+def saved_experiment(run_dir: str) -> Experiment:
+    """The run's ``config.json`` as the typed ``Experiment`` it was trained from."""
+    path = os.path.join(run_dir, "config.json")
+    if not os.path.exists(path):
+        raise FileNotFoundError(f"{run_dir}: no config.json; not a run directory of experiments.run")
+    with open(path) as f:
+        saved = upgrade_config(json.load(f))
+    task = from_dict(type(tasks.default_config(saved["task_name"])), saved["task"])
+    agent = from_dict(agents.config_class(saved["agent_name"]), saved["agent"])
+    return Experiment(saved["name"], saved["task_name"], task, saved["agent_name"], agent, from_dict(RunConfig, saved["run"]))
 
 
 def seed_keys(config) -> jax.Array:
@@ -277,7 +301,10 @@ def run(config, resume: str | None = None, run_dir: str | None = None) -> str:
     writer.close()
     checkpointer.close()
     if int(train_state.iteration[0]) == total:
-        policy.save(run_dir, config_dict, jax.vmap(trainer.agent.policy)(train_state))
+        seed_policies = jax.vmap(trainer.agent.policy)(train_state)
+        policy.save(run_dir, config_dict, seed_policies)
+        if config.run.filmstrip:
+            film_best_seed(run_dir, config, trainer.agent, seed_policies)
     timing_path = os.path.join(run_dir, "timing.json")
     earlier = {}
     if resume and os.path.exists(timing_path):
@@ -289,6 +316,25 @@ def run(config, resume: str | None = None, run_dir: str | None = None) -> str:
         json.dump({**earlier, **timing}, f, indent=2)
     report.write_report(run_dir, config_dict)
     return run_dir
+
+
+def film_best_seed(run_dir: str, config, agent, seed_policies) -> str | None:
+    """``filmstrip.png``: the final evaluation's first episode of the seed with the highest
+    final return, replayed deterministically; None (with a warning) where nothing renders."""
+    from mjx_dex import render
+
+    rows = final_rows(run_dir, config) or []
+    returns = [float(r.get("eval/episode/return", "nan")) for r in rows]
+    best = int(np.nanargmax(returns)) if returns and not np.all(np.isnan(returns)) else 0
+    params = jax.tree.map(lambda x: x[best], seed_policies)
+    key = jax.random.split(eval_keys(config, config.agent.num_iterations)[best], config.agent.num_eval_envs)[0]
+    try:
+        states = render.episode(agent.eval_env, lambda obs: agent.act(params, obs), key, config.task.episode_length)
+        frames = render.frames(tasks.make(config.task_name, config.task), states)
+    except render.RenderError as error:
+        print(f"warning: no filmstrip ({error})", file=sys.stderr)
+        return None
+    return render.filmstrip(os.path.join(run_dir, "filmstrip.png"), frames)
 
 
 def final_rows(run_dir: str, experiment) -> list[dict] | None:

@@ -23,7 +23,21 @@ def _cpu_fusion_emitters_off() -> None:
         os.environ["XLA_FLAGS"] = f"{flags} --xla_cpu_use_fusion_emitters=false".strip()
 
 
+def _import_mjx_quietly() -> None:
+    """MuJoCo MJX prints "Failed to import warp" twice at import when the optional Warp
+    backend (``warp-lang``) is not installed; we use ``impl="jax"`` only, so without Warp
+    that import runs with its stdout discarded (with Warp installed it runs as usual)."""
+    import contextlib
+    import importlib.util
+    import io
+
+    if importlib.util.find_spec("warp") is None:
+        with contextlib.redirect_stdout(io.StringIO()):
+            import mujoco.mjx.warp  # noqa: F401
+
+
 _cpu_fusion_emitters_off()
+_import_mjx_quietly()
 
 from mjx_dex.task import MjxTask, State  # noqa: E402
 

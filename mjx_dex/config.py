@@ -5,7 +5,10 @@ configs are fields holding other dataclasses. ``apply_overrides(config,
 {"agent.learning_rate": "1e-3"})`` returns a new config with converted, validated values.
 """
 
+import ast
 import dataclasses
+import inspect
+import textwrap
 import types
 import typing
 from typing import Any, Iterable, Mapping
@@ -61,6 +64,40 @@ def field_names(config: Any, prefix: str = "") -> list[str]:
         else:
             names.append(prefix + f.name)
     return names
+
+
+def field_docstrings(config_type: type) -> dict[str, str]:
+    """The string literal under each field of a dataclass (and of its bases), by field name."""
+    docs: dict[str, str] = {}
+    for klass in reversed(config_type.__mro__):
+        if not dataclasses.is_dataclass(klass):
+            continue
+        try:
+            tree = ast.parse(textwrap.dedent(inspect.getsource(klass)))
+        except (OSError, TypeError, SyntaxError):
+            continue
+        body = tree.body[0].body
+        for node, following in zip(body, body[1:]):
+            if isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name) and isinstance(following, ast.Expr) \
+                    and isinstance(following.value, ast.Constant) and isinstance(following.value.value, str):  # fmt: skip
+                docs[node.target.id] = " ".join(following.value.value.split())
+    return docs
+
+
+def describe_fields(config: Any, prefix: str = "") -> list[tuple[str, str, str, str]]:
+    """(dotted name, type, current value, docstring) of every settable field of a (nested) config."""
+    rows = []
+    hints = typing.get_type_hints(type(config))
+    docs = field_docstrings(type(config))
+    for f in dataclasses.fields(config):
+        value = getattr(config, f.name)
+        if dataclasses.is_dataclass(value):
+            rows += describe_fields(value, f"{prefix}{f.name}.")
+        else:
+            annotation = hints.get(f.name, f.type)
+            type_name = annotation.__name__ if isinstance(annotation, type) else str(annotation).replace("typing.", "")
+            rows.append((prefix + f.name, type_name, repr(value), docs.get(f.name, "")))
+    return rows
 
 
 def apply_overrides(config: Any, overrides: Mapping[str, str]) -> Any:

@@ -134,5 +134,5 @@ def cube_rotation_quats() -> jax.Array:
 
 
 def exponential_moving_average(previous: jax.Array, value: jax.Array, eta: float) -> jax.Array:
-    """Seed 004's action filter: a~_t = eta a_t + (1 - eta) a~_{t-1}."""
+    """ahn2025kinesthetic's action filter: a~_t = eta a_t + (1 - eta) a~_{t-1}."""
     return eta * value + (1.0 - eta) * previous

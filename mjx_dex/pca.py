@@ -1,6 +1,6 @@
-"""Principal component analysis as pure, jittable functions (seed 004's F/T encoder).
+"""Principal component analysis as pure, jittable functions (ahn2025kinesthetic's F/T encoder).
 
-Seed 004 (Section III-C) compresses the 36 stacked force/torque differences to 18
+ahn2025kinesthetic (Section III-C) compresses the 36 stacked force/torque differences to 18
 values with PCA before they reach the policy. ``fit`` computes the encoder from
 samples (eigen-decomposition of the sample covariance, components ordered by
 explained variance, signs fixed so each component's largest entry is positive);

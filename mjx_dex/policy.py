@@ -77,8 +77,8 @@ def template(agent) -> Any:
     return jax.eval_shape(lambda key: agent.policy(agent.init(key)), jax.random.PRNGKey(0))
 
 
-def load(run_dir: str, seed: int = 0) -> Policy:
-    """The policy of seed ``seed`` saved in ``run_dir`` (module docstring)."""
+def read_header(run_dir: str) -> dict:
+    """``policy.json`` of the policy saved in ``run_dir``, checked for its format and version."""
     directory = os.path.join(run_dir, "policy")
     header_path, params_path = os.path.join(directory, "policy.json"), os.path.join(directory, "policy.msgpack")
     if not (os.path.exists(header_path) and os.path.exists(params_path)):
@@ -87,6 +87,13 @@ def load(run_dir: str, seed: int = 0) -> Policy:
         header = json.load(f)
     if header.get("format") != FORMAT or header.get("version") != FORMAT_VERSION:
         raise PolicyFileError(f"{header_path}: format {header.get('format')!r} version {header.get('version')!r}, this reader reads {FORMAT!r} {FORMAT_VERSION}")
+    return header
+
+
+def load(run_dir: str, seed: int = 0) -> Policy:
+    """The policy of seed ``seed`` saved in ``run_dir`` (module docstring)."""
+    header = read_header(run_dir)
+    params_path = os.path.join(run_dir, "policy", "policy.msgpack")
     if not 0 <= seed < header["num_seeds"]:
         raise PolicyFileError(f"{run_dir}: seed {seed} out of range, the run trained {header['num_seeds']} seed(s)")
     task_config = from_dict(type(tasks.default_config(header["task_name"])), header["task"])
@@ -101,3 +108,36 @@ def load(run_dir: str, seed: int = 0) -> Policy:
         if tuple(expected.shape) != tuple(np.shape(found)):
             raise PolicyFileError(f"{params_path}: a parameter of shape {np.shape(found)} where the agent has {tuple(expected.shape)}")
     return Policy(header["agent_name"], agent, params, header["task_name"], task_config, seed)
+
+
+def export_npz(path: str, policies: list[Policy], config_dict: dict | None = None) -> str:
+    """Writes ``policies`` (one per seed, of one run) as a plain ``.npz`` of numpy arrays.
+
+    Layout: one array per parameter leaf, named by its path in ``agent.policy(state)``
+    joined with ``/`` (PPO: ``params/policy/params/MLP_0/Dense_0/kernel``; observation statistics under
+    ``obs_stats/``), with the seed as its leading axis; and ``__header__``, a 0-d string
+    array of JSON: ``format`` ("mjx_dex.policy.npz"), ``version``, ``agent_name``,
+    ``agent`` and ``task`` configs, ``task_name``, ``seeds``. Read it with
+    ``numpy.load(path)`` (no pickle); what the arrays compute is the agent's ``act``
+    (``docs/agents/``).
+    """
+    first = policies[0]
+    stacked = jax.tree.map(lambda *xs: np.stack([np.asarray(x) for x in xs]), *[p.params for p in policies])
+    flat = {}
+
+    def visit(prefix: str, node: Any) -> None:
+        if isinstance(node, dict):
+            for name, child in node.items():
+                visit(f"{prefix}/{name}" if prefix else str(name), child)
+        else:
+            flat[prefix] = np.asarray(node)
+
+    visit("", serialization.to_state_dict(stacked))
+    header = {
+        "format": f"{FORMAT}.npz", "version": FORMAT_VERSION, "agent_name": first.agent_name,
+        "agent": dataclasses.asdict(first.agent.config), "task_name": first.task_name,
+        "task": dataclasses.asdict(first.task_config), "seeds": [p.seed for p in policies],
+    }  # fmt: skip
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    np.savez(path, __header__=np.array(json.dumps(header, sort_keys=True)), **flat)
+    return path if path.endswith(".npz") else path + ".npz"

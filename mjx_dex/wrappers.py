@@ -2,11 +2,12 @@
 
 The training stack, innermost first (``wrap_for_training`` builds it):
 
-    task -> DomainRandomization -> ActionEMA -> ObservationHistory
+    task -> DomainRandomization -> ActionEMA -> [ResidualAction] -> ObservationHistory
          -> DivergenceGuard -> EpisodeWrapper -> AutoReset -> VmapWrapper
 
-(``ResidualAction``, when an agent acts as a correction of a frozen policy, goes
-around the task itself.)
+(``ResidualAction`` only when an agent acts as a correction of a frozen policy.) Which
+of the optional wrappers are on comes from the task config's ``wrappers`` section
+(``mjx_dex.domain.WrapperConfig``; ``mjx_dex.agents.acting.make_envs``).
 
 Everything inside ``VmapWrapper`` acts on one environment. Episode ends are kept
 apart: ``done`` is termination OR truncation, ``info["truncation"]`` marks time-outs
@@ -74,7 +75,7 @@ class DomainRandomization(Wrapper):
 
 
 class ActionEMA(Wrapper):
-    """Exponential moving average of actions: a~_t = eta a_t + (1 - eta) a~_{t-1} (seed 004)."""
+    """Exponential moving average of actions: a~_t = eta a_t + (1 - eta) a~_{t-1} (ahn2025kinesthetic)."""
 
     def __init__(self, env: Env, eta: float):
         if not 0.0 < eta <= 1.0:
@@ -276,22 +277,29 @@ class VmapWrapper(Wrapper):
         return jax.vmap(self.env.step)(state, action)
 
 
-def wrap_for_training(
+def wrap_task(
     task: Env,
-    episode_length: int,
     domain_sampler: DomainSampler | None = None,
     action_ema_eta: float | None = None,
     history: Mapping[str, int] | None = None,
+    around_actions: Callable[[Env], Env] | None = None,
 ) -> Env:
-    """The standard training stack around a single-environment task (see module doc)."""
+    """The single-environment part of the training stack: domain randomisation, action EMA,
+    ``around_actions`` (e.g. a ``ResidualAction``, so the EMA smooths the action the task
+    receives), observation history, divergence guard."""
     env = task
     if domain_sampler is not None:
         env = DomainRandomization(env, domain_sampler)
     if action_ema_eta is not None:
         env = ActionEMA(env, action_ema_eta)
+    if around_actions is not None:
+        env = around_actions(env)
     for key, length in (history or {}).items():
         env = ObservationHistory(env, key, length)
-    env = DivergenceGuard(env)
-    env = EpisodeWrapper(env, episode_length)
-    env = AutoReset(env)
-    return VmapWrapper(env)
+    return DivergenceGuard(env)
+
+
+def wrap_for_training(task: Env, episode_length: int, **wrap_task_kwargs) -> Env:
+    """The standard training stack around a single-environment task (module docstring;
+    ``wrap_task_kwargs`` as ``wrap_task``'s)."""
+    return VmapWrapper(AutoReset(EpisodeWrapper(wrap_task(task, **wrap_task_kwargs), episode_length)))

@@ -74,7 +74,7 @@ class SeparateValueHeads(nn.Module):
 
 
 class GaussianDynamics(nn.Module):
-    """f(s, a): a diagonal Gaussian over the next-state change (seed 000 eqs. 3-4).
+    """f(s, a): a diagonal Gaussian over the next-state change (tams2018inhand eqs. 3-4).
 
     Returns the mean and log standard deviation (clipped to [-5, 2]) of s' - s.
     """

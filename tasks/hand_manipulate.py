@@ -1,4 +1,4 @@
-"""In-hand reorientation with a five-finger hand: ``hand_block`` and ``hand_egg`` (seed 000).
+"""In-hand reorientation with a five-finger hand: ``hand_block`` and ``hand_egg`` (tams2018inhand).
 
 Gymnasium-Robotics HandManipulateBlock/Egg semantics on our own MJCF hand
 (``assets/five_finger_hand.xml``): 24 joints, 20 position actuators, 25 Hz control.
@@ -14,7 +14,7 @@ Success: orientation error < ``rotation_threshold_rad`` (and position error <
 ``position_threshold_m`` for ``full``). An object falling ``drop_height_m`` below its
 resting height is dropped and terminates the episode.
 
-Rewards (``info["rewards"]``): ``ext`` is seed 000 eq. (1) with the sign read as a
+Rewards (``info["rewards"]``): ``ext`` is tams2018inhand eq. (1) with the sign read as a
 penalty (``mjx_dex.rewards.goal_reward``) and the quaternion difference taken as the
 sign-aligned Euclidean one, ||q (-) q*||^2 = 2 - 2|<q, q*>| in [0, 2]; ``full`` adds
 ``position_weight_per_m`` times the position error. A drop costs ``drop_penalty``
@@ -42,6 +42,7 @@ from mujoco import mjx
 
 from mjx_dex import math as qmath
 from mjx_dex.config import check
+from mjx_dex.domain import WrapperConfig
 from mjx_dex.rewards import goal_reward, posture_reward
 from mjx_dex.task import MjxTask, State, check_action_shape
 
@@ -88,7 +89,7 @@ class HandManipulateConfig:
     rotation_threshold_rad: float = 0.1
     position_threshold_m: float = 0.01
     success_bonus: float = 2.0
-    """Seed 000 eq. (1): reward when the goal is reached."""
+    """tams2018inhand eq. (1): reward when the goal is reached."""
     drop_penalty: float = 200.0
     """Subtracted from r_ext when the object is dropped (module docstring)."""
     drop_height_m: float = 0.04
@@ -98,13 +99,16 @@ class HandManipulateConfig:
     ext_weight: float = 1.0
     hand_weight: float = 0.05
     precision_grasp_posture: tuple[float, ...] = PRECISION_GRASP_POSTURE
-    """Seed 000 eq. (2) reference A_center (rad), one value per actuator."""
+    """tams2018inhand eq. (2) reference A_center (rad), one value per actuator."""
     resample_goal_on_success: bool = False
     """False: one goal per episode (Gymnasium). True: a new goal each time one is reached (Dactyl)."""
     initial_joint_noise_rad: float = 0.05
     initial_position_noise_m: float = 0.005
     goal_position_range_m: float = 0.03
     """``full`` only: goal position drawn within +- this of the resting position (x, y) and [0, this] in z."""
+
+    wrappers: WrapperConfig = WrapperConfig()
+    """Domain randomisation, action EMA and observation history (``mjx_dex.domain``)."""
 
     def __post_init__(self):
         check(self.object in ("block", "egg"), "object", f"{self.object!r} is not one of ['block', 'egg']")

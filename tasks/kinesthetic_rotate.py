@@ -1,4 +1,4 @@
-"""Kinesthetic in-hand rotation of eccentric-CoM cylinders (seed 004): ``kinesthetic_rotate``.
+"""Kinesthetic in-hand rotation of eccentric-CoM cylinders (ahn2025kinesthetic): ``kinesthetic_rotate``.
 
 A 16-DoF four-finger hand (``assets/four_finger_hand.xml``), palm down, holds an
 upright cylinder (radius 25 mm, height 80 mm) under the palm and turns it about the
@@ -7,7 +7,7 @@ vertical to a goal orientation. Each episode draws one object of the configured 
 simulates a different object in every environment). Control at 30 Hz: sim dt 1/120 s,
 4 substeps; 150 control steps = one 5 s rollout.
 
-Action (seed 004 Section II-A-2): a relative joint-target command a_t in [-1, 1]^16,
+Action (ahn2025kinesthetic Section II-A-2): a relative joint-target command a_t in [-1, 1]^16,
 filtered a~_t = eta a_t + (1 - eta) a~_{t-1} (a~_0 = 0, eta = 0.035), then
 q~_{t+1} = q~_t + ``action_scale_rad`` a~_t, clipped to the joint ranges; q~ is the
 position actuators' target.
@@ -19,7 +19,7 @@ the success is counted and the next goal is the current one turned again the sam
 way. ``metrics["successes"]`` at the end of a rollout is the seed's measure (number
 of successful goal orientations per 5 s rollout).
 
-Reward (seed 004 eq. 1), r = sum_i w_i r_i with the terms in ``info["rewards"]``:
+Reward (ahn2025kinesthetic eq. 1), r = sum_i w_i r_i with the terms in ``info["rewards"]``:
 ``rotation`` 1 / (orientation error + ``rotation_epsilon_rad``) (alignment);
 ``fall`` 1 when the object falls (its centre more than ``fall_distance_m`` from
 where it started; the episode terminates); ``table_contact`` 1 while the
@@ -31,7 +31,7 @@ normalised pose distance, rising toward the goal); ``goal`` 1 on each success.
 The seed gives no weights or exact forms; these are our reading, weights in the
 config (penalties have negative weights).
 
-Observations (seed 004 Table I), ``"state"``: joint angles (16), object position
+Observations (ahn2025kinesthetic Table I), ``"state"``: joint angles (16), object position
 relative to its start (3) and quaternion (4), goal quaternion (4), delta rotation
 R_goal^-1 R_t (4), fingertip positions relative to the palm centre (4 x 3) and
 quaternions (4 x 4), previous joint target q~_t (16): 75 values (the seed's
@@ -47,7 +47,7 @@ variant (36 -> 18) is the agent's: ``PPOConfig.pca_input_size = 36``.
 ``"privileged_state"`` (137) = the proprio_kin state, hand joint velocities (16),
 object linear and angular velocity (6), object mass (kg) and CoM offset (m, 3).
 
-Object sets (seed 004 Fig. 4 and 7; the figures' exact CoM positions are not in the
+Object sets (ahn2025kinesthetic Fig. 4 and 7; the figures' exact CoM positions are not in the
 text, so these are our reading, with r = 15 mm radial and d = 25 mm axial offsets
 in the object frame, z along the cylinder axis):
 
@@ -72,6 +72,7 @@ from mujoco import mjx
 
 from mjx_dex import math as qmath
 from mjx_dex.config import check
+from mjx_dex.domain import WrapperConfig
 from mjx_dex.task import MjxTask, State, check_action_shape
 
 HAND_JOINTS = (
@@ -100,7 +101,7 @@ OBJECT_SETS: dict[str, tuple[tuple[float, tuple[float, float, float]], ...]] = {
 
 @dataclasses.dataclass(frozen=True)
 class KinestheticRotateConfig:
-    """Configuration of ``kinesthetic_rotate``; defaults follow seed 004 where it gives numbers."""
+    """Configuration of ``kinesthetic_rotate``; defaults follow ahn2025kinesthetic where it gives numbers."""
 
     object_set: Literal["train", "unseen_mass", "unseen_com"] = "train"
     observation: Literal["proprio", "proprio_kin"] = "proprio_kin"
@@ -110,7 +111,7 @@ class KinestheticRotateConfig:
     episode_length: int = 150
     """Control steps per rollout (5 s)."""
     ema_eta: float = 0.035
-    """Seed 004: a~_t = eta a_t + (1 - eta) a~_{t-1}."""
+    """ahn2025kinesthetic: a~_t = eta a_t + (1 - eta) a~_{t-1}."""
     action_scale_rad: float = 0.05
     """Joint-target change per control step for a filtered action of 1."""
     rotation_threshold_rad: float = 0.3
@@ -131,6 +132,9 @@ class KinestheticRotateConfig:
     """The velocity term saturates at this ||omega||^2 (10 rad/s)."""
     distance_weight: float = 1.0
     goal_weight: float = 10.0
+
+    wrappers: WrapperConfig = WrapperConfig(object_mass_scale=(1.0, 1.0))
+    """Domain randomisation, action EMA and observation history (``mjx_dex.domain``); the object set draws each episode's mass itself (``object_set``), so its mass is not scaled by default."""
 
     def __post_init__(self):
         check(self.object_set in OBJECT_SETS, "object_set", f"{self.object_set!r} is not one of {list(OBJECT_SETS)}")

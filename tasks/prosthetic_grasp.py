@@ -101,6 +101,7 @@ from mujoco import mjx
 
 from mjx_dex import math as qmath
 from mjx_dex.config import check
+from mjx_dex.domain import WrapperConfig
 from mjx_dex.task import MjxTask, State, check_action_shape
 
 OBJECT_NAMES = ("box", "cylinder", "sphere", "thin_box", "large_box")
@@ -197,6 +198,9 @@ class ProstheticGraspConfig:
     """Full field of view of the depth camera in both image directions, degrees."""
     depth_range_m: float = 0.5
     """Depth normalisation and maximum range, m: depth / range clipped to [0, 1]."""
+
+    wrappers: WrapperConfig = WrapperConfig()
+    """Domain randomisation, action EMA and observation history (``mjx_dex.domain``)."""
 
     def __post_init__(self):
         check(isinstance(self.objects, tuple) and len(self.objects) >= 1, "objects", f"needs a non-empty tuple of names from {list(OBJECT_NAMES)}, got {self.objects!r}")

@@ -133,6 +133,7 @@ from mujoco import mjx
 
 from mjx_dex import math as qmath
 from mjx_dex.config import check
+from mjx_dex.domain import WrapperConfig
 from mjx_dex.task import MjxTask, State, check_action_shape
 
 ARM_JOINTS = tuple(f"joint{i}" for i in range(1, 8))
@@ -246,6 +247,9 @@ class SpaceGraspConfig:
     """Standard deviation of the Gaussian noise on the scripted expert's action (before clipping)."""
     reward_scales: RewardScales = RewardScales()
     """The weights of the reward components, in one place (``--task.reward_scales.hold 1``)."""
+
+    wrappers: WrapperConfig = WrapperConfig()
+    """Domain randomisation, action EMA and observation history (``mjx_dex.domain``)."""
 
     def __post_init__(self):
         for name in ("ctrl_dt_s", "sim_dt_s", "workspace_radius_m", "position_step_m", "rotation_step_rad", "ik_damping",

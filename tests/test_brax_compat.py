@@ -1,60 +1,43 @@
-"""Our tasks speak Brax's env API: Brax's own ppo.train trains hand_block through our wrappers."""
+"""Our tasks speak Brax's env API: the README's recipe (Brax's own ppo.train on hand_block
+through our wrappers) runs exactly as written there."""
 
-import functools
+import os
+import re
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
-from mjx_dex import tasks, wrappers
+README = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "README.md")
 
 
-def our_wrappers(env, episode_length, action_repeat, randomization_fn):
-    """Brax's ``wrap_env_fn`` hook, answered with mjx_dex's training stack."""
-    assert action_repeat == 1 and randomization_fn is None
-    return wrappers.wrap_for_training(env, episode_length)
+def readme_brax_snippet() -> str:
+    text = open(README).read()
+    match = re.search(r"<!-- brax-recipe -->\s*```python\n(.*?)```", text, re.S)
+    assert match, "README.md has no brax-recipe code block"
+    return match.group(1)
 
 
-def replicate_on_devices(tree, devices):
-    """Drop-in for ``jax.device_put_replicated`` (removed in jax 0.10), after JAX's pmap migration guide."""
-    mesh = jax.sharding.Mesh(np.array(devices), ("devices",))
-    sharding = jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("devices"))
-    return jax.tree.map(lambda x: jax.device_put(jnp.stack([x] * len(devices)), sharding), tree)
-
-
-def test_brax_ppo_train_runs_on_hand_block_through_our_wrappers(monkeypatch):
-    # brax 0.14.2 (the newest) still calls jax.device_put_replicated; give it back the replacement.
-    monkeypatch.setattr(jax, "device_put_replicated", replicate_on_devices, raising=False)
-    from brax.training.agents.ppo import networks as ppo_networks
-    from brax.training.agents.ppo import train as brax_ppo
-
-    task = tasks.make("hand_block", episode_length=8)
-    network_factory = functools.partial(
-        ppo_networks.make_ppo_networks,
-        policy_hidden_layer_sizes=(16,),
-        value_hidden_layer_sizes=(16,),
-        policy_obs_key="state",
-        value_obs_key="privileged_state",
-    )
-    progress = []
-    make_policy, params, metrics = brax_ppo.train(
-        environment=task,
-        num_timesteps=2 * 8 * 4,
-        episode_length=task.config.episode_length,
-        wrap_env_fn=our_wrappers,
-        num_envs=8,
-        num_eval_envs=4,
-        batch_size=8,
-        num_minibatches=1,
-        unroll_length=4,
-        num_updates_per_batch=1,
-        num_evals=2,
-        normalize_observations=True,
-        network_factory=network_factory,
-        progress_fn=lambda step, m: progress.append((step, m)),
-        seed=0,
-    )
-    assert progress and progress[-1][0] > 0
+def test_the_readme_brax_recipe_trains_hand_block_with_brax_ppo():
+    patched_before = "device_put_replicated" in vars(jax)
+    namespace = {}
+    try:
+        exec(compile(readme_brax_snippet(), "README.md:brax-recipe", "exec"), namespace)
+    finally:
+        if not patched_before and "device_put_replicated" in vars(jax):
+            del jax.device_put_replicated  # patch_jax() set it; other tests see jax as installed
+    metrics, params = namespace["metrics"], namespace["params"]
     assert np.isfinite(float(metrics["eval/episode_reward"]))
     leaves = jax.tree.leaves(params)
     assert leaves and all(np.all(np.isfinite(np.asarray(leaf))) for leaf in leaves)
+
+
+def test_brax_options_our_stack_does_not_take_are_refused_by_name():
+    import pytest
+
+    from mjx_dex import brax_compat, tasks
+
+    task = tasks.make("hand_block")
+    with pytest.raises(ValueError, match="action_repeat"):
+        brax_compat.wrap_env_fn(task, 10, action_repeat=2)
+    with pytest.raises(ValueError, match="randomization_fn"):
+        brax_compat.wrap_env_fn(task, 10, randomization_fn=lambda sys, rng: sys)

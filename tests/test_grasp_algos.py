@@ -1,4 +1,4 @@
-"""grasp_algos (seed 001): SAC vs PPO vs DQN on prosthetic_grasp, at smoke size, and its statistics."""
+"""grasp_algos (odeyemi2024prosthetic): SAC vs PPO vs DQN on prosthetic_grasp, at smoke size, and its statistics."""
 
 import csv
 import dataclasses

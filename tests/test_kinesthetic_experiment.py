@@ -1,4 +1,4 @@
-"""The kinesthetic experiment (seed 004) at smoke size: three observation modes, three object sets."""
+"""The kinesthetic experiment (ahn2025kinesthetic) at smoke size: three observation modes, three object sets."""
 
 import csv
 import json

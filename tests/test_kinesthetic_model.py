@@ -1,4 +1,4 @@
-"""Specification tests of the kinesthetic in-hand rotation scene (seed paper 004):
+"""Specification tests of the kinesthetic in-hand rotation scene (ahn2025kinesthetic):
 the 16-joint four-finger hand (four_finger_hand.xml) palm-down above a table, holding
 an upright cylinder with an eccentric centre of mass (kinesthetic_rotate.xml).
 

@@ -1,4 +1,4 @@
-"""kinesthetic_rotate (seed 004): object sets, the action filter, per-env objects under vmap.
+"""kinesthetic_rotate (ahn2025kinesthetic): object sets, the action filter, per-env objects under vmap.
 
 One compiled 100-step rollout of 8 environments serves every behavioural check.
 """

@@ -1,4 +1,4 @@
-"""Seed 000's multi-critic advantages and curiosity model."""
+"""tams2018inhand's multi-critic advantages and curiosity model."""
 
 import dataclasses
 

@@ -32,3 +32,12 @@ def test_plain_install_maps_folders_under_mjx_dex(tmp_path):
     result = subprocess.run([sys.executable, "-c", IMPORT_CHECK], cwd=tmp_path, env=env, capture_output=True, text=True)
     assert result.returncode == 0, result.stderr[-2000:]
     assert result.stdout.strip().splitlines()[-1].startswith(str(target))
+
+
+def test_the_commands_run_from_any_directory_without_warp_noise(tmp_path):
+    for module, argument in (("mjx_dex.experiments.run", "--list"), ("mjx_dex.experiments.eval", "--help")):
+        result = subprocess.run([sys.executable, "-m", module, argument], cwd=tmp_path, capture_output=True, text=True)
+        assert result.returncode == 0, result.stderr[-2000:]
+        assert "warp" not in (result.stdout + result.stderr).lower()
+    assert "quickstart" in subprocess.run([sys.executable, "-m", "mjx_dex.experiments.run", "--list"], cwd=tmp_path,
+                                          capture_output=True, text=True).stdout  # fmt: skip

@@ -1,4 +1,4 @@
-"""The PCA encoder (seed 004): maths against numpy, and its place in PPO."""
+"""The PCA encoder (ahn2025kinesthetic): maths against numpy, and its place in PPO."""
 
 import jax
 import jax.numpy as jnp

@@ -1,7 +1,8 @@
 """Acting code every agent shares: the environment stacks, rollouts, episode metrics.
 
 - ``make_envs``: the training stack (auto-reset, ``wrappers.wrap_for_training``) and
-  the evaluation stack (no auto-reset) around one single-environment task.
+  the evaluation stack (no auto-reset) around one single-environment task, behind the
+  wrappers its config names (``mjx_dex.domain.WrapperConfig``).
 - ``rollout``: ``length`` steps of a batched training env under ``lax.scan``, acting
   with ``policy_step(obs, key) -> (action, extras)``; a ``Transition`` per step.
 - ``evaluate_policy`` / ``final_episode_metrics``: deterministic-policy episodes and
@@ -17,7 +18,7 @@ import jax
 import jax.numpy as jnp
 from brax.envs.base import Env, State
 
-from mjx_dex.wrappers import DivergenceGuard, EpisodeWrapper, VmapWrapper, wrap_for_training
+from mjx_dex.wrappers import EpisodeWrapper, VmapWrapper, wrap_for_training, wrap_task
 
 PolicyStep = Callable[[dict, jax.Array], tuple[jax.Array, dict]]
 """``policy_step(obs, key) -> (action, extras)`` for a batch of observations."""
@@ -45,10 +46,20 @@ class Transition(NamedTuple):
     extras: dict
 
 
-def make_envs(task: Env, episode_length: int, **wrap_kwargs) -> tuple[Env, Env]:
-    """Training env (auto-reset stack of ``wrap_for_training``) and evaluation env (no auto-reset)."""
-    train_env = wrap_for_training(task, episode_length, **wrap_kwargs)
-    eval_env = VmapWrapper(EpisodeWrapper(DivergenceGuard(task), episode_length))
+def wrapper_kwargs(task: Env) -> dict:
+    """``wrappers.wrap_task``'s arguments from the task config's ``wrappers`` section
+    (``mjx_dex.domain.WrapperConfig``); none for a task without one."""
+    config = getattr(getattr(task, "config", None), "wrappers", None)
+    return {} if config is None else config.wrap_kwargs(task.mj_model)
+
+
+def make_envs(task: Env, episode_length: int, around_actions: Callable[[Env], Env] | None = None) -> tuple[Env, Env]:
+    """Training env (auto-reset stack of ``wrap_for_training``) and evaluation env (no
+    auto-reset), both behind the wrappers the task config names (``wrapper_kwargs``);
+    ``around_actions`` (``wrappers.wrap_task``) goes into the training env only."""
+    kwargs = wrapper_kwargs(task)
+    train_env = wrap_for_training(task, episode_length, around_actions=around_actions, **kwargs)
+    eval_env = VmapWrapper(EpisodeWrapper(wrap_task(task, **kwargs), episode_length))
     return train_env, eval_env
 
 
@@ -83,19 +94,21 @@ def rollout(env: Env, policy_step: PolicyStep, env_state: State, rng: jax.Array,
     return env_state, transitions
 
 
-def final_episode_metrics(env: Env, policy, state: State, episode_length: int) -> dict:
+def final_episode_metrics(env: Env, policy, state: State, episode_length: int, key: jax.Array | None = None) -> dict:
     """Runs ``policy(obs) -> action`` from ``state`` for ``episode_length`` steps of a
-    non-resetting ``env``; returns each metric at the step its episode ended."""
+    non-resetting ``env``; returns each metric at the step its episode ended. With
+    ``key``, the policy is stochastic, ``policy(obs, step_key)``, with a key per step."""
 
-    def step(carry, _):
+    def step(carry, step_key):
         state, ended, final_metrics = carry
-        state = env.step(state, policy(state.obs))
+        state = env.step(state, policy(state.obs) if key is None else policy(state.obs, step_key))
         newly_ended = (state.done > 0) & ~ended
         final_metrics = jax.tree.map(lambda new, old: jnp.where(newly_ended, new, old), state.metrics, final_metrics)
         return (state, ended | newly_ended, final_metrics), None
 
     initial = (state, jnp.zeros(state.done.shape, bool), state.metrics)
-    (_, _, final_metrics), _ = jax.lax.scan(step, initial, None, length=episode_length)
+    step_keys = None if key is None else jax.random.split(key, episode_length)
+    (_, _, final_metrics), _ = jax.lax.scan(step, initial, step_keys, length=episode_length)
     return final_metrics
 
 

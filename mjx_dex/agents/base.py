@@ -17,6 +17,9 @@ never looks inside the state, except through ``per_env``:
 - ``per_env(state) -> tree of bool``: which leaves carry the environment axis as
   their leading axis (sharded over devices), the rest is replicated;
 - ``state.iteration``: the number of iterations done (an int32 scalar leaf);
+- optionally ``sample_action(params, obs, key) -> action``: the stochastic policy the
+  agent explores with (``python -m experiments.eval --mode stochastic``); an agent
+  without one (behaviour cloning's regression) is evaluated deterministically only;
 - optionally ``policy_template() -> tree of ShapeDtypeStruct``: the structure of
   ``policy(state)``, for an agent whose ``init`` needs more than the task (behaviour
   cloning's dataset); ``mjx_dex.policy.load`` otherwise traces it from ``init``.

@@ -250,6 +250,14 @@ class DQN:
         index = jnp.argmax(self._q(policy_params["q"], policy_params["obs_stats"], obs), axis=-1)
         return self.action_table[index]
 
+    def sample_action(self, policy_params: dict, obs: dict, key: jax.Array) -> jax.Array:
+        """Epsilon-greedy with the final exploration rate ``epsilon_end``."""
+        explore_key, random_key = jax.random.split(key)
+        greedy = jnp.argmax(self._q(policy_params["q"], policy_params["obs_stats"], obs), axis=-1)
+        random_index = jax.random.randint(random_key, greedy.shape, 0, self.num_actions)
+        explore = jax.random.uniform(explore_key, greedy.shape) < self.config.epsilon_end
+        return self.action_table[jnp.where(explore, random_index, greedy)]
+
     def per_env(self, state: DQNState):
         """True on the leaves of ``env_state`` (leading axis: environments), False elsewhere
         (parameters, optimiser state, statistics, the replay buffer, RNG, iteration)."""

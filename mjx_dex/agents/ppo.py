@@ -213,7 +213,7 @@ class PPO:
 
     def __init__(self, config: PPOConfig, task: Env, episode_length: int):
         self.config = config
-        self.train_env, self.eval_env = acting.make_envs(task, episode_length)
+        self.train_env, self.eval_env = acting.make_envs(task, episode_length, self.around_actions)
         self.episode_length = episode_length
         sizes = self.train_env.observation_size
         keys = [("policy_obs_key", config.policy_obs_key), ("value_obs_key", config.value_obs_key)]
@@ -280,6 +280,9 @@ class PPO:
         features = self._normalize(obs_stats, obs, params.get("obs_encoder"))
         return self.value_net.apply(params["value"], features[self.config.value_obs_key])
 
+    around_actions = None
+    """A wrapper between the task and the agent's actions in the training env (``acting.make_envs``)."""
+
     def policy(self, state: TrainState) -> dict:
         """What ``act`` needs: the policy network, the encoder (if any) and the observation statistics."""
         params = {k: v for k, v in state.params.items() if k != "value"}
@@ -289,6 +292,11 @@ class PPO:
         """Deterministic action in [-1, 1]: tanh of the Gaussian's mean."""
         mean, _ = self.policy_distribution(policy_params["params"], policy_params["obs_stats"], obs)
         return jnp.tanh(mean)
+
+    def sample_action(self, policy_params: dict, obs: dict, key: jax.Array) -> jax.Array:
+        """Stochastic action in [-1, 1]: tanh of a draw from the Gaussian (as the rollout acts)."""
+        mean, log_std = self.policy_distribution(policy_params["params"], policy_params["obs_stats"], obs)
+        return jnp.tanh(mean + jnp.exp(log_std) * jax.random.normal(key, mean.shape))
 
     def dynamics_nll(self, dynamics_params, obs_stats, obs, action, next_obs, encoder=None):
         """-log f(s'|s, a) ([tams2018inhand] eq. 4) of normalised states, summed over state dimensions."""

@@ -19,7 +19,6 @@ import jax
 from brax.envs.base import Env
 
 from mjx_dex import policy as saved_policy
-from mjx_dex.agents import acting
 from mjx_dex.agents.ppo import PPO, PPOConfig
 from mjx_dex.config import check
 from mjx_dex.wrappers import ResidualAction, residual_action
@@ -61,9 +60,20 @@ class ResidualPPO(PPO):
         name = getattr(task, "name", None)
         check(self.base.task_name == name, "base_policy_dir",
               f"its policy was trained on task {self.base.task_name!r}, this run is on {name!r}")  # fmt: skip
-        super().__init__(config, ResidualAction(task, self.base, config.residual_scale), episode_length)
-        _, self.eval_env = acting.make_envs(task, episode_length)
+        wrappers = getattr(getattr(task, "config", None), "wrappers", None)
+        check(wrappers is None or wrappers.observation_history == 1, "task.wrappers.observation_history",
+              "residual_ppo's base policy sees the task's own observation; leave the history at 1")  # fmt: skip
+        super().__init__(config, task, episode_length)
+
+    def around_actions(self, env: Env) -> Env:
+        """The training env acts with the superimposed action (``ResidualAction``)."""
+        return ResidualAction(env, self.base, self.config.residual_scale)
 
     def act(self, policy_params: dict, obs: dict) -> jax.Array:
         """The superimposed deterministic action: base action plus the scaled tanh(mean)."""
         return residual_action(self.base(obs), super().act(policy_params, obs), self.config.residual_scale)
+
+    def sample_action(self, policy_params: dict, obs: dict, key: jax.Array) -> jax.Array:
+        """The superimposed action with PPO's residual drawn from its Gaussian."""
+        residual = super().sample_action(policy_params, obs, key)
+        return residual_action(self.base(obs), residual, self.config.residual_scale)

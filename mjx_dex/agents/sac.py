@@ -264,6 +264,11 @@ class SAC:
         mean, _ = self._distribution(policy_params["policy"], self._normalize(policy_params["obs_stats"], obs))
         return jnp.tanh(mean)
 
+    def sample_action(self, policy_params: dict, obs: dict, key: jax.Array) -> jax.Array:
+        """A draw of the tanh-Gaussian actor (as the rollout acts after its warm-up)."""
+        features = self._normalize(policy_params["obs_stats"], obs)
+        return sample_tanh_gaussian(key, *self._distribution(policy_params["policy"], features))[0]
+
     def per_env(self, state: SACState):
         """True on the leaves of ``env_state`` (leading axis: environments), False elsewhere
         (parameters, optimiser states, statistics, the replay buffer, RNG, iteration)."""

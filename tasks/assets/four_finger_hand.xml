@@ -41,8 +41,8 @@
   about 0.75 kg).
 
   Gains. Position servos kp = 2.0 N m/rad, forcerange +-0.95 N m (LEAP's torque limit),
-  joint damping 0.1 N m s/rad (seed 004's Kd), armature 0.001 kg m^2. kp = 2 lies between
-  seed 004's hardware Kp 1.0 and LEAP sim's 3.0; measured on the kinesthetic_rotate
+  joint damping 0.1 N m s/rad (ahn2025kinesthetic's Kd), armature 0.001 kg m^2. kp = 2 lies between
+  ahn2025kinesthetic's hardware Kp 1.0 and LEAP sim's 3.0; measured on the kinesthetic_rotate
   "grasp" (2 N pad forces) with kp 1 / 2 / 3:
     the squeeze needs targets up to 0.13 / 0.066 / 0.044 rad beyond the joint angles;
     free-air sag under the links' weight 0.030 / 0.015 / 0.010 rad;

@@ -1,5 +1,5 @@
 <!--
-  Kinesthetic in-hand rotation (seed paper 004): the 16-joint four-finger hand of
+  Kinesthetic in-hand rotation (ahn2025kinesthetic): the 16-joint four-finger hand of
   four_finger_hand.xml, fixed palm-down above a table, holding an upright cylinder
   (r 25 mm, half-height 40 mm, 0.100 kg by default) under the palm; three-axis F/T
   sensors at the finger bases. Units: metres, kilograms, radians, seconds.
