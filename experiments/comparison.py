@@ -131,6 +131,7 @@ def write_report(comparison_dir: str, config: ComparisonExperiment) -> str:
                 cells.append(report.format_mean_ci(mean[-1], ci[-1]))
             lines.append(f"| {agent} | {int(steps[-1])} | " + " | ".join(cells) + " |")
         lines.append("")
+        lines += report.filmstrip_lines(comparison_dir, {f"{task_name} {a}": os.path.join(comparison_dir, task_name, a) for a in curves})
     path = os.path.join(comparison_dir, "report.md")
     with open(path, "w") as f:
         f.write("\n".join(lines))

@@ -198,6 +198,7 @@ def write_report(experiment_dir: str, config: GraspAlgosExperiment) -> str:
         metrics = [m for m in ("eval/success", "eval/episode/return", "eval/lift_height_m") if m in next(iter(curves.values()))[0]]
         report.plot_comparison(curves, metrics, os.path.join(experiment_dir, "training.png"), f"{config.name}: training")
         lines += ["![training curves](training.png)", ""]
+    lines += report.filmstrip_lines(experiment_dir, {a: os.path.join(experiment_dir, a, run_name(1.0)) for a in config.agents})
     path = os.path.join(experiment_dir, "report.md")
     with open(path, "w") as f:
         f.write("\n".join(lines) + "\n")

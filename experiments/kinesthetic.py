@@ -259,6 +259,7 @@ def write_report(experiment_dir: str, config: KinestheticExperiment) -> str:
         report.plot_bars(bars, os.path.join(experiment_dir, "successes.png"), config.name,
                          "successful rotations per 5 s rollout")  # fmt: skip
         lines += ["", "![successes per rollout](successes.png)", ""]
+    lines += report.filmstrip_lines(experiment_dir, {mode: os.path.join(experiment_dir, mode) for mode in config.modes})
     path = os.path.join(experiment_dir, "report.md")
     with open(path, "w") as f:
         f.write("\n".join(lines) + "\n")

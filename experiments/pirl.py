@@ -183,6 +183,7 @@ def write_report(experiment_dir: str, config: PirlExperiment) -> str:
         metrics = [m for m in ("eval/success", "eval/episode/return", "eval/phase") if m in next(iter(curves.values()))[0]]
         report.plot_comparison(curves, metrics, os.path.join(experiment_dir, "training.png"), f"{config.name}: training")
         lines += ["![training curves](training.png)", ""]
+    lines += report.filmstrip_lines(experiment_dir, {m: os.path.join(experiment_dir, m) for m, _ in config.runs(experiment_dir)})
     path = os.path.join(experiment_dir, "report.md")
     with open(path, "w") as f:
         f.write("\n".join(lines) + "\n")

@@ -145,6 +145,17 @@ def plot_lines(lines: dict[str, tuple[list, list]], path: str, title: str, xlabe
     plt.close(figure)
 
 
+def filmstrip_lines(experiment_dir: str, run_dirs: dict[str, str]) -> list[str]:
+    """Markdown embedding each run's ``filmstrip.png`` (its best seed's policy, ``runner.film_best_seed``)
+    that exists, labelled by the keys of ``run_dirs``; nothing if none does."""
+    lines = []
+    for label, run_dir in run_dirs.items():
+        path = os.path.join(run_dir, "filmstrip.png")
+        if os.path.exists(path):
+            lines += [f"{label}:", "", f"![{label}]({os.path.relpath(path, experiment_dir)})", ""]
+    return ["## Policies", "", "One evaluation episode of each run's best seed.", ""] + lines if lines else []
+
+
 def write_report(run_dir: str, config: dict) -> str:
     """Writes ``learning_curve.png`` and ``report.md`` into ``run_dir``; returns the report path."""
     eval_rows = read_csv(os.path.join(run_dir, "eval.csv"))

@@ -135,3 +135,14 @@ def test_resume_takes_the_run_config_and_refuses_changes_to_what_was_learned(dr_
     assert "task.episode_length: checkpoint" in capsys.readouterr().err
     assert main(["marl_vs_single", "--resume", copy]) == 2
     assert "is a run of experiment 'quickstart'" in capsys.readouterr().err
+
+
+def test_experiment_reports_embed_the_filmstrips_that_exist(tmp_path):
+    from mjx_dex.experiments import report
+
+    (tmp_path / "sac" / "lr_x1").mkdir(parents=True)
+    (tmp_path / "sac" / "lr_x1" / "filmstrip.png").write_bytes(b"png")
+    (tmp_path / "ppo").mkdir()
+    lines = report.filmstrip_lines(str(tmp_path), {"sac": str(tmp_path / "sac" / "lr_x1"), "ppo": str(tmp_path / "ppo")})
+    assert "![sac](sac/lr_x1/filmstrip.png)" in lines and not any("ppo" in line for line in lines)
+    assert report.filmstrip_lines(str(tmp_path), {"ppo": str(tmp_path / "ppo")}) == []
