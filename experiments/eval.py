@@ -73,7 +73,9 @@ def recover_from_checkpoint(run_dir: str, experiment: Experiment) -> tuple[list[
         raise saved_policy.PolicyFileError(f"{run_dir}: no saved policy (policy/) and no checkpoint to recover one from")
     agent = runner.build_agent(experiment)
     like = jax.eval_shape(jax.vmap(agent.init), runner.seed_keys(experiment))
-    state = Checkpointer(checkpoints).restore_state(like, step)
+    checkpointer = Checkpointer(checkpoints)
+    state = checkpointer.restore_state(like)
+    step = checkpointer.restored_step
     params = jax.vmap(agent.policy)(state)
     policies = [
         saved_policy.Policy(experiment.agent_name, agent, jax.tree.map(lambda x, s=s: x[s], params), experiment.task_name,

@@ -249,6 +249,9 @@ def run(config, resume: str | None = None, run_dir: str | None = None) -> str:
     train_state = trainer.init(seed_keys(config))
     if resume:
         train_state = checkpointer.restore_state(train_state)
+        for path in checkpointer.set_aside_unreadable():
+            print(f"warning: resuming from iteration {checkpointer.restored_step}; the unreadable checkpoint is now {path}",
+                  file=sys.stderr)  # fmt: skip
     first_iteration = int(train_state.iteration[0])
     for name in ("train.csv", "eval.csv"):
         _truncate_csv(os.path.join(run_dir, name), first_iteration)

@@ -6,9 +6,16 @@ Orbax writes each step to a temporary directory and renames it when complete, so
 interrupted save never hides the last complete checkpoint. Orbax refuses zero-size
 arrays (mjx.Data has several), so leaves are stored flat by index and zero-size ones
 are rebuilt from the structure given at restore.
+
+A checkpoint that cannot be read (truncated or corrupted files, a structure that does
+not fit) is reported on stderr with its path, and the next older one is used; only when
+none can be read does a restore fail, naming every one it tried. A run resumed from the
+older one first moves the unreadable ones aside (``set_aside_unreadable``: renamed
+``STEP.unreadable``, kept for inspection), so its next saves of those steps are written.
 """
 
 import os
+import sys
 from typing import Any, Mapping, Sequence
 
 import jax
@@ -42,30 +49,59 @@ class Checkpointer:
         return self._manager.latest_step()
 
     def restore_config(self, step: int | None = None) -> dict:
-        step = self._step_or_latest(step)
-        return self._manager.restore(step, args=ocp.args.Composite(config=ocp.args.JsonRestore()))["config"]
+        """The config saved with ``step`` (default: the newest readable checkpoint's)."""
+        return self._first_readable(step, lambda s: self._manager.restore(s, args=ocp.args.Composite(config=ocp.args.JsonRestore()))["config"])
 
     def restore_state(self, like: Any, step: int | None = None) -> Any:
-        """Restores the state into the structure, shapes and dtypes of ``like``."""
-        step = self._step_or_latest(step)
+        """Restores the state into the structure, shapes and dtypes of ``like`` (default: the newest
+        readable checkpoint whose config is readable too)."""
         leaves, treedef = jax.tree.flatten(like)
         abstract = jax.tree.map(ocp.utils.to_shape_dtype_struct, _stored_leaves(like))
-        try:
-            restored = self._manager.restore(step, args=ocp.args.Composite(state=ocp.args.StandardRestore(abstract)))
-        except (ValueError, KeyError, TypeError) as error:
-            raise CheckpointMismatch(f"checkpoint {self.directory} step {step} does not fit this run: {error}") from None
-        stored = restored["state"]
+
+        def read(s: int):
+            args = ocp.args.Composite(state=ocp.args.StandardRestore(abstract), config=ocp.args.JsonRestore())
+            return self._manager.restore(s, args=args)["state"]
+
+        stored = self._first_readable(step, read)
         return jax.tree.unflatten(treedef, [stored.get(_leaf_name(i), leaf) for i, leaf in enumerate(leaves)])
+
+    def set_aside_unreadable(self) -> list[str]:
+        """Renames the checkpoints the last restore could not read to ``STEP.unreadable``; returns the new paths."""
+        moved = []
+        for step in getattr(self, "unreadable_steps", []):
+            source = os.path.join(self.directory, str(step))
+            target = f"{source}.unreadable"
+            suffix = 1
+            while os.path.exists(target):
+                target, suffix = f"{source}.unreadable{suffix}", suffix + 1
+            os.rename(source, target)
+            moved.append(target)
+        self.unreadable_steps = []
+        self._manager.reload()
+        return moved
+
+    def _first_readable(self, step: int | None, read):
+        """``read(step)``, or without ``step`` ``read`` of the newest checkpoint it succeeds on
+        (module docstring); ``self.restored_step`` is the step read."""
+        steps = [step] if step is not None else sorted(self._manager.all_steps(), reverse=True)
+        if not steps:
+            raise FileNotFoundError(f"no complete checkpoint in {self.directory}")
+        failures, self.unreadable_steps = [], []
+        for candidate in steps:
+            try:
+                value = read(candidate)
+            except Exception as error:  # noqa: BLE001 (any failure to read a file on disk)
+                failures.append(f"{os.path.join(self.directory, str(candidate))}: {type(error).__name__}: {str(error)[:200]}")
+                self.unreadable_steps.append(candidate)
+                if candidate != steps[-1]:
+                    print(f"warning: checkpoint {failures[-1]}; trying the next older one", file=sys.stderr)
+                continue
+            self.restored_step = candidate
+            return value
+        raise CheckpointMismatch("no checkpoint could be read (" + "; ".join(failures) + ")")
 
     def close(self) -> None:
         self._manager.close()
-
-    def _step_or_latest(self, step: int | None) -> int:
-        if step is None:
-            step = self.latest_step()
-        if step is None:
-            raise FileNotFoundError(f"no complete checkpoint in {self.directory}")
-        return step
 
 
 def _leaf_name(index: int) -> str:

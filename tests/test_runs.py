@@ -173,3 +173,23 @@ def test_resuming_a_run_of_another_agent_is_refused_naming_both(tmp_path):
     saved = to_dict(config) | {"agent_name": "sac"}
     with pytest.raises(CheckpointMismatch, match="different agent_name.*'sac' vs now 'ppo'"):
         runner.check_resumable(saved, config)
+
+
+def test_a_corrupted_latest_checkpoint_is_reported_and_the_older_one_resumes_exactly(runs, tmp_path, capsys):
+    tmp_path_runs, full, _, _ = runs
+    copy = str(tmp_path / "run")
+    shutil.copytree(full, copy)
+    for folder, _, files in os.walk(os.path.join(copy, "checkpoints", "2")):
+        for name in files:  # every file of the newest checkpoint truncated to half, as a crash mid-write on disk could
+            path = os.path.join(folder, name)
+            with open(path, "r+b") as f:
+                f.truncate(os.path.getsize(path) // 2)
+    runner.run(smoke_config(tmp_path_runs, 2), resume=copy)
+    warning = capsys.readouterr().err
+    assert os.path.join(copy, "checkpoints", "2") in warning and "trying the next older one" in warning
+    for name in ("train.csv", "eval.csv"):
+        with open(os.path.join(full, name)) as f, open(os.path.join(copy, name)) as g:
+            assert f.read() == g.read()  # rows after step 1 rewritten once, identical to the uninterrupted run
+    resumed, uninterrupted = final_state(copy, smoke_config(tmp_path_runs, 2)), final_state(full, smoke_config(tmp_path_runs, 2))
+    for a, b in zip(jax.tree.leaves(resumed), jax.tree.leaves(uninterrupted)):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
