@@ -187,6 +187,15 @@ def write_report(run_dir: str, config: dict) -> str:
         steps = columns[metrics[0]][0][index]
         cells = [format_mean_ci(columns[m][1][index], columns[m][2][index]) for m in metrics]
         lines.append(f"| {int(iteration)} | {int(steps)} | " + " | ".join(cells) + " |")
+    train_path = os.path.join(run_dir, "train.csv")
+    if os.path.exists(train_path):
+        train_rows = read_csv(train_path)
+        counts = {name: sum(float(r[name]) for r in train_rows if r.get(name) not in (None, ""))
+                  for name in ("train/diverged", "train/skipped_updates") if name in train_rows[0]}  # fmt: skip
+        if counts:
+            lines += ["", "## Faults caught", "", "Summed over seeds and iterations: environment steps whose physics diverged "
+                      "(that environment reset; `train/diverged`) and optimiser steps skipped for a non-finite gradient "
+                      "(`train/skipped_updates`).", ""] + [f"- {name}: {value:.0f}" for name, value in counts.items()]  # fmt: skip
     timing_path = os.path.join(run_dir, "timing.json")
     if os.path.exists(timing_path):
         with open(timing_path) as f:

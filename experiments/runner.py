@@ -276,7 +276,7 @@ def run(config, resume: str | None = None, run_dir: str | None = None) -> str:
         evaluate(0)
     total = config.agent.num_iterations
     bar = tqdm(total=total, initial=first_iteration, disable=not config.run.progress, unit="it", dynamic_ncols=True)
-    last_time, timing, postfix = None, {}, {}
+    last_time, timing, postfix, faults = None, {}, {}, {}
     for iteration in range(first_iteration + 1, total + 1):
         train_state, metrics = trainer.iteration(train_state)
         means = log("train.csv", iteration, metrics)
@@ -287,6 +287,10 @@ def run(config, resume: str | None = None, run_dir: str | None = None) -> str:
             timing["env_steps_per_second"] = steps_per_iteration / (now - last_time)
         last_time = now
         postfix["steps/s"] = f"{timing.get('env_steps_per_second', 0.0):.0f}"
+        for name, label in (("train/diverged", "diverged"), ("train/skipped_updates", "skipped")):
+            faults[label] = faults.get(label, 0.0) + means.get(name, 0.0) * config.run.num_seeds
+            if faults[label] > 0:
+                postfix[label] = f"{faults[label]:.0f}"
         if means["train/episodes"] > 0:  # keep the last finished episodes' values otherwise
             postfix["return"] = f"{means['episode_end/episode/return']:.2f}"
             if "episode_end/success" in means:

@@ -24,6 +24,8 @@ from toy_tasks import PointReach
 PATH = os.path.join(os.path.dirname(__file__), "data", "ppo_reference.json")
 EPISODE_LENGTH = 10
 REFERENCE = json.load(open(PATH))
+ADDED_SINCE_RECORDED = {"metrics": {"train/skipped_updates": 0.0}}
+"""Metrics added after the reference was recorded, with the value they must have in it."""
 
 
 def _leaves(tree) -> dict:
@@ -47,7 +49,10 @@ def test_ppo_reproduces_the_recorded_run(name):
     for section in ("metrics", "evaluation", "params", "dynamics_params"):
         if section not in expected:
             continue
-        assert set(actual[section]) == set(expected[section]), section
+        added = ADDED_SINCE_RECORDED.get(section, {})
+        assert set(actual[section]) - set(added) == set(expected[section]), section
+        for key, value in added.items():
+            np.testing.assert_array_equal(np.asarray(actual[section][key]), value, err_msg=f"{section} {key}")
         for key, values in expected[section].items():
             np.testing.assert_allclose(np.asarray(actual[section][key]), np.asarray(values, np.float32), rtol=1e-5,
                                        atol=1e-7, err_msg=f"{section} {key}")  # fmt: skip

@@ -56,6 +56,7 @@ from flax import struct
 
 from mjx_dex import normalization
 from mjx_dex.agents import acting, replay
+from mjx_dex.agents.updates import guarded_update
 from mjx_dex.config import ConfigError, check
 from mjx_dex.models.networks import MLP
 
@@ -308,11 +309,10 @@ class DQN:
             )  # fmt: skip
 
         (loss, (chosen, target)), grads = jax.value_and_grad(loss_fn, has_aux=True)(q_params)
-        updates, opt_state = self.optimizer.update(grads, opt_state, q_params)
-        q_params = optax.apply_updates(q_params, updates)
+        q_params, opt_state, skipped = guarded_update(self.optimizer, grads, opt_state, q_params)
         if cfg.target_update == "polyak":
             target_q_params = optax.incremental_update(q_params, target_q_params, cfg.tau)
-        metrics = {"loss/q": loss, "q/mean": jnp.mean(chosen), "q/target": jnp.mean(target)}
+        metrics = {"loss/q": loss, "q/mean": jnp.mean(chosen), "q/target": jnp.mean(target), "train/skipped_updates": skipped}
         return (q_params, target_q_params, opt_state), metrics
 
     def iteration(self, state: DQNState) -> tuple[DQNState, dict]:
@@ -351,6 +351,7 @@ class DQN:
         (q_params, target_q_params, opt_state), metrics = replay.scan_updates_when(
             learning, lambda c, k: self._gradient_step(obs_stats, buffer, c, k), carry, keys
         )
+        metrics["train/skipped_updates"] = jnp.round(metrics["train/skipped_updates"] * self.gradient_steps)  # a count
         if cfg.target_update == "periodic":
             copy = (state.iteration + 1) % cfg.target_update_period == 0
             target_q_params = jax.tree.map(lambda q, t: jnp.where(copy, q, t), q_params, target_q_params)

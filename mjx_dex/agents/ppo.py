@@ -51,6 +51,7 @@ from flax import struct
 
 from mjx_dex import normalization, pca
 from mjx_dex.agents import acting
+from mjx_dex.agents.updates import guarded_update
 from mjx_dex.agents.curiosity import Curiosity, CuriosityState
 from mjx_dex.agents.gae import compute_gae
 from mjx_dex.agents.ppo_losses import gaussian_entropy, gaussian_log_prob, ppo_loss
@@ -451,8 +452,8 @@ class PPO:
         def minibatch_step(carry, minibatch):
             params, opt_state, curiosity = carry
             grads, loss_metrics = jax.grad(self._loss, has_aux=True)(params, obs_stats, minibatch)
-            updates, opt_state = self.optimizer.update(grads, opt_state, params)
-            params = optax.apply_updates(params, updates)
+            params, opt_state, skipped = guarded_update(self.optimizer, grads, opt_state, params)
+            loss_metrics = {**loss_metrics, "train/skipped_updates": skipped}
             if cfg.curiosity:
                 dynamics_loss = lambda p: jnp.mean(self.dynamics_nll(
                     p, obs_stats, minibatch["obs"], minibatch["action"], minibatch["next_obs"], params.get("obs_encoder")
@@ -471,7 +472,9 @@ class PPO:
         (params, opt_state, curiosity), loss_metrics = jax.lax.scan(
             epoch_step, (ts.params, ts.opt_state, curiosity), jax.random.split(shuffle_rng, cfg.num_epochs)
         )
+        skipped = jnp.sum(loss_metrics.pop("train/skipped_updates"))
         metrics.update({k: jnp.mean(v) for k, v in loss_metrics.items()})
+        metrics["train/skipped_updates"] = skipped
         metrics.update(acting.rollout_metrics(rollout))
         metrics["train/reward"] = jnp.mean(jnp.sum(component_rewards * self._component_coefficients, axis=-1))
         next_obs_stats = obs_stats

@@ -50,6 +50,7 @@ from flax import struct
 
 from mjx_dex import normalization
 from mjx_dex.agents import acting, replay
+from mjx_dex.agents.updates import guarded_update
 from mjx_dex.config import check
 from mjx_dex.models.networks import QEnsemble, TanhGaussianPolicy
 
@@ -324,20 +325,17 @@ class SAC:
             return loss, (q, target)
 
         (q_loss, (q, target)), grads = jax.value_and_grad(q_loss_fn, has_aux=True)(q_params)
-        updates, q_opt_state = self.q_optimizer.update(grads, q_opt_state, q_params)
-        q_params = optax.apply_updates(q_params, updates)
+        q_params, q_opt_state, skipped_q = guarded_update(self.q_optimizer, grads, q_opt_state, q_params)
 
         def policy_loss_fn(params):
             action, log_prob = sample_tanh_gaussian(action_key, *self._distribution(params, features))
             return actor_loss(alpha, log_prob, self._q(q_params, features, action)), log_prob
 
         (policy_loss, log_prob), grads = jax.value_and_grad(policy_loss_fn, has_aux=True)(policy_params)
-        updates, policy_opt_state = self.policy_optimizer.update(grads, policy_opt_state, policy_params)
-        policy_params = optax.apply_updates(policy_params, updates)
+        policy_params, policy_opt_state, skipped_policy = guarded_update(self.policy_optimizer, grads, policy_opt_state, policy_params)
 
         temperature_loss, grad = jax.value_and_grad(alpha_loss)(log_alpha, log_prob, self.target_entropy)
-        update, alpha_opt_state = self.alpha_optimizer.update(grad, alpha_opt_state, log_alpha)
-        log_alpha = optax.apply_updates(log_alpha, update)
+        log_alpha, alpha_opt_state, skipped_alpha = guarded_update(self.alpha_optimizer, grad, alpha_opt_state, log_alpha)
 
         target_q_params = optax.incremental_update(q_params, target_q_params, cfg.tau)
         metrics = {
@@ -348,6 +346,7 @@ class SAC:
             "q/mean": jnp.mean(q),
             "q/target": jnp.mean(target),
             "policy/entropy": -jnp.mean(log_prob),
+            "train/skipped_updates": jnp.maximum(jnp.maximum(skipped_q, skipped_policy), skipped_alpha),
         }
         carry = (policy_params, q_params, target_q_params, log_alpha, policy_opt_state, q_opt_state, alpha_opt_state)
         return carry, metrics
@@ -391,6 +390,7 @@ class SAC:
             learning, lambda c, k: self._gradient_step(obs_stats, buffer, c, k), carry, keys
         )
         (policy_params, q_params, target_q_params, log_alpha, policy_opt_state, q_opt_state, alpha_opt_state) = carry
+        metrics["train/skipped_updates"] = jnp.round(metrics["train/skipped_updates"] * self.gradient_steps)  # a count
 
         metrics.update(acting.rollout_metrics(rollout))
         metrics["train/reward"] = jnp.mean(rollout.reward)
