@@ -7,6 +7,7 @@ configs are fields holding other dataclasses. ``apply_overrides(config,
 
 import ast
 import dataclasses
+import difflib
 import inspect
 import textwrap
 import types
@@ -109,9 +110,10 @@ def apply_overrides(config: Any, overrides: Mapping[str, str]) -> Any:
     for name, text in overrides.items():
         head, _, rest = name.partition(".")
         if head not in known:
-            raise ConfigError(
-                f"unknown config field {name!r}; known fields: {', '.join(field_names(config))}"
-            )
+            names = field_names(config)
+            close = difflib.get_close_matches(name, names, n=1) or difflib.get_close_matches(head, list(known), n=1)
+            hint = f"did you mean {close[0]!r}? " if close else ""
+            raise ConfigError(f"unknown config field {name!r}; {hint}known fields: {', '.join(names)}")
         value = getattr(config, head)
         if rest:
             if not dataclasses.is_dataclass(value):
@@ -125,7 +127,8 @@ def apply_overrides(config: Any, overrides: Mapping[str, str]) -> Any:
         try:
             direct[head] = apply_overrides(getattr(config, head), sub_overrides)
         except ConfigError as error:
-            raise ConfigError(str(error).replace("'", f"'{head}.", 1)) from None
+            message = str(error).replace("'", f"'{head}.", 1).replace("did you mean '", f"did you mean '{head}.")
+            raise ConfigError(message) from None
     return dataclasses.replace(config, **direct)
 
 

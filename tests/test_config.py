@@ -97,3 +97,16 @@ def test_an_old_ppo_override_names_the_agent_section_and_an_unknown_agent_lists_
         resolve_config("quickstart", {"ppo.learning_rate": "1e-3"})
     with pytest.raises(ConfigError, match=r"unknown agent 'trpo'; known agents: .*ppo"):
         resolve_config("quickstart", {"agent_name": "trpo"})
+
+
+def test_an_unknown_field_is_refused_with_the_closest_known_name():
+    import pytest
+
+    from mjx_dex.config import ConfigError, apply_overrides
+    from mjx_dex.experiments.run import resolve_config
+
+    config = resolve_config("quickstart", {})
+    with pytest.raises(ConfigError, match=r"did you mean 'task\.wrappers\.domain_randomization'\?"):
+        apply_overrides(config, {"task.wrappers.domain_randomisation": "true"})
+    with pytest.raises(ConfigError, match=r"did you mean 'agent\.learning_rate'\?"):
+        apply_overrides(config, {"agent.learning_rat": "1e-3"})
