@@ -132,7 +132,8 @@ def test_cli_resume_of_a_missing_run_is_refused(tmp_path, capsys):
     assert "no complete checkpoint" in capsys.readouterr().err
 
 
-def test_module_entry_point_runs_quickstart_smoke(tmp_path):
+def test_module_entry_point_runs_quickstart_smoke_bit_identical_to_the_same_run_in_this_process(runs, tmp_path):
+    tmp_path_runs, full, _, _ = runs
     result = subprocess.run(
         [sys.executable, "-m", "experiments.run", "quickstart", "--smoke", "--run.progress", "false", "--run.output_dir", str(tmp_path)],
         cwd=REPO, capture_output=True, text=True, timeout=900,
@@ -140,6 +141,13 @@ def test_module_entry_point_runs_quickstart_smoke(tmp_path):
     assert result.returncode == 0, result.stderr[-3000:]
     run_dirs = os.listdir(tmp_path / "quickstart")
     assert len(run_dirs) == 1 and os.path.exists(tmp_path / "quickstart" / run_dirs[0] / "report.md")
+    other = str(tmp_path / "quickstart" / run_dirs[0])
+    for name in ("train.csv", "eval.csv"):  # the same config and seed in another process: the same numbers, bit for bit
+        with open(os.path.join(full, name)) as f, open(os.path.join(other, name)) as g:
+            assert f.read() == g.read()
+    config = smoke_config(tmp_path_runs, 2)
+    for a, b in zip(jax.tree.leaves(final_state(other, config)), jax.tree.leaves(final_state(full, config))):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
 
 
 def test_the_trainer_is_reused_while_its_programs_stay_the_same(tmp_path):
