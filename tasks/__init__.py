@@ -11,6 +11,7 @@ from mjx_dex.config import ConfigError
 from mjx_dex.task import MjxTask
 from mjx_dex.tasks.hand_manipulate import HandManipulate, HandManipulateConfig
 from mjx_dex.tasks.kinesthetic_rotate import KinestheticRotate, KinestheticRotateConfig
+from mjx_dex.tasks.needle import NeedleConfig, NeedleTask
 from mjx_dex.tasks.prosthetic_grasp import ProstheticGrasp, ProstheticGraspConfig
 from mjx_dex.tasks.space_grasp import SpaceGrasp, SpaceGraspConfig
 
@@ -18,6 +19,8 @@ _REGISTRY: dict[str, tuple[Callable[[Any], MjxTask], type, dict[str, Any]]] = {
     "hand_block": (HandManipulate, HandManipulateConfig, {"object": "block"}),
     "hand_egg": (HandManipulate, HandManipulateConfig, {"object": "egg"}),
     "kinesthetic_rotate": (KinestheticRotate, KinestheticRotateConfig, {}),
+    "needle_handover": (NeedleTask, NeedleConfig, {"task": "handover"}),
+    "needle_lift": (NeedleTask, NeedleConfig, {"task": "lift"}),
     "prosthetic_grasp": (ProstheticGrasp, ProstheticGraspConfig, {}),
     "space_grasp": (SpaceGrasp, SpaceGraspConfig, {}),
 }
@@ -61,5 +64,6 @@ def make(name: str, config: Any = None, **overrides: Any) -> MjxTask:
 __all__ = [
     "make", "list_tasks", "default_config",
     "HandManipulate", "HandManipulateConfig", "KinestheticRotate", "KinestheticRotateConfig",
+    "NeedleTask", "NeedleConfig",
     "ProstheticGrasp", "ProstheticGraspConfig", "SpaceGrasp", "SpaceGraspConfig",
 ]  # fmt: skip
