@@ -17,7 +17,7 @@ import jax
 from mjx_dex import agents
 from mjx_dex.checkpoint import CheckpointMismatch
 from mjx_dex.config import ConfigError, apply_overrides, describe_fields, field_names, parse_cli_overrides
-from mjx_dex.experiments import collect_demos, comparison, configs, grasp_algos, kinesthetic, pirl, runner
+from mjx_dex.experiments import collect_demos, comparison, configs, grasp_algos, kinesthetic, needle, pirl, runner
 from mjx_dex.tasks import default_config
 
 
@@ -101,7 +101,7 @@ def main(argv: list[str] | None = None) -> int:
     runners = {
         comparison.ComparisonExperiment: comparison.run, kinesthetic.KinestheticExperiment: kinesthetic.run,
         grasp_algos.GraspAlgosExperiment: grasp_algos.run, collect_demos.CollectDemosConfig: collect_demos.run,
-        pirl.PirlExperiment: pirl.run,
+        pirl.PirlExperiment: pirl.run, needle.NeedleExperiment: needle.run,
     }  # fmt: skip
     run_experiment = runners.get(type(config), runner.run)
     try:

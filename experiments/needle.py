@@ -1,0 +1,197 @@
+"""[surgical2024handover]: dense vs sparse reward for PPO on ``needle_lift``, then PPO on ``needle_handover``.
+
+A ``NeedleExperiment`` runs, in ``EXPERIMENT_DIR``:
+
+1. ``lift_dense/``, ``lift_sparse/``: PPO on ``lift_task`` with each reward set of
+   ``reward_sets`` (the task's ``reward_set`` replaced), ``lift_env_steps`` per seed;
+2. ``handover/``: PPO on ``handover_task`` from scratch, ``handover_env_steps`` per seed
+   (the lift policy cannot warm-start it: its observation has 29 values, the lift's 14).
+
+Every run trains ``run.num_seeds`` seeds vmapped and is evaluated every ``run.eval_every``
+iterations (``eval.csv``: ``ppo.num_eval_envs`` fresh episodes per seed, deterministic
+policy, each metric at its episode's end), so the curves need no other compiled
+program: per-subtask success ``eval/approach``, ``eval/grasp``, ``eval/lift`` (the test
+was passed at some step of the episode) and ``eval/success``, and the termination
+breakdown: ``eval/success``, ``eval/failure`` (the needle fell off the table) and the
+time-outs, 1 - success - failure (every evaluation episode ends within
+``episode_length`` steps, and success and failure exclude each other). ``report.md``:
+the final table (mean over seeds ± 95% CI), the curves, budget and wall-clock per run,
+and what the numbers show about the paper's claims. ``--resume EXPERIMENT_DIR``
+continues in chunks (``run.stop_after_s``) and skips finished runs
+(``runner.holds_final_evaluation``).
+"""
+
+import dataclasses
+import os
+import time
+
+import numpy as np
+
+from mjx_dex.agents.ppo import PPOConfig
+from mjx_dex.config import check
+from mjx_dex.experiments import report, runner
+from mjx_dex.experiments.configs import Experiment, RunConfig
+from mjx_dex.tasks.needle import NeedleConfig
+
+SUBTASKS = ("approach", "grasp", "lift", "success")
+TERMINATIONS = ("success", "failure", "timeout")
+
+
+@dataclasses.dataclass(frozen=True)
+class NeedleExperiment:
+    """PPO on ``needle_lift`` per reward set and on ``needle_handover`` (module docstring)."""
+
+    name: str
+    lift_task: NeedleConfig
+    """``needle_lift``'s config; each lift run replaces its ``reward_set``."""
+    handover_task: NeedleConfig
+    ppo: PPOConfig
+    run: RunConfig
+    reward_sets: tuple[str, ...] = ("dense", "sparse")
+    lift_env_steps: int = 8_000_000
+    """Environment steps per seed of each lift run."""
+    handover_env_steps: int = 6_000_000
+    """Environment steps per seed of the handover run."""
+
+    def __post_init__(self):
+        check(self.lift_task.task == "lift", "lift_task.task", f"must be 'lift', got {self.lift_task.task!r}")
+        check(self.handover_task.task == "handover", "handover_task.task", f"must be 'handover', got {self.handover_task.task!r}")
+        check(len(self.reward_sets) >= 1, "reward_sets", "needs at least one reward set")
+        for reward_set in self.reward_sets:
+            check(reward_set in ("dense", "sparse"), "reward_sets", f"{reward_set!r} is not 'dense' or 'sparse'")
+        for name in ("lift_env_steps", "handover_env_steps"):
+            check(getattr(self, name) >= 1, name, f"must be >= 1, got {getattr(self, name)}")
+
+    def smoke(self) -> "NeedleExperiment":
+        """Seconds to minutes on a CPU: 10-step episodes, the tiny agent, 2 iterations per run."""
+        return dataclasses.replace(
+            self, lift_task=dataclasses.replace(self.lift_task, episode_length=10),
+            handover_task=dataclasses.replace(self.handover_task, episode_length=10), ppo=self.ppo.smoke(),
+            lift_env_steps=64, handover_env_steps=64,
+            run=dataclasses.replace(self.run, eval_every=1, checkpoint_every=1, num_seeds=2, filmstrip=False),
+        )  # fmt: skip
+
+    def runs(self) -> list[tuple[str, Experiment]]:
+        """(run name, Experiment) in training order: one lift run per reward set, then the handover."""
+        def experiment(run_name, task_name, task, env_steps):
+            agent = dataclasses.replace(self.ppo, num_iterations=max(1, env_steps // self.ppo.env_steps_per_iteration))
+            return run_name, Experiment(name=f"{self.name}/{run_name}", task_name=task_name, task=task, agent=agent, run=self.run)
+
+        lift = [experiment(f"lift_{r}", "needle_lift", dataclasses.replace(self.lift_task, reward_set=r), self.lift_env_steps)
+                for r in self.reward_sets]  # fmt: skip
+        return lift + [experiment("handover", "needle_handover", self.handover_task, self.handover_env_steps)]
+
+
+def run(config: NeedleExperiment, resume: str | None = None) -> str:
+    """Trains every run (resuming unfinished ones, skipping finished ones), writes the report."""
+    experiment_dir = runner.open_experiment_dir(config, resume)
+    start = time.perf_counter()
+    for run_name, experiment in config.runs():
+        run_dir = os.path.join(experiment_dir, run_name)
+        remaining = config.run.stop_after_s - (time.perf_counter() - start)
+        if config.run.stop_after_s > 0 and remaining <= 0:
+            break
+        if runner.holds_final_evaluation(run_dir, experiment):
+            continue
+        runner.train_unless_complete(experiment, run_dir, remaining if config.run.stop_after_s > 0 else 0.0)
+    write_report(experiment_dir, config)
+    return experiment_dir
+
+
+def with_timeouts(rows: list[dict]) -> list[dict]:
+    """``eval.csv`` rows with ``eval/timeout`` = 1 - success - failure (module docstring)."""
+    return [{**r, "eval/timeout": 1.0 - r["eval/success"] - r["eval/failure"]} for r in rows]
+
+
+def mean_ci(rows: list[dict], key: str) -> str:
+    """``key``'s mean over the rows (seeds) ± 95% CI."""
+    return report.format_mean_ci(*report.mean_and_ci95([r[key] for r in rows]))
+
+
+def trend(means: np.ndarray) -> str:
+    """How a curve of per-evaluation means moved: first -> last and the evaluations where it went the other way."""
+    change = means[-1] - means[0]
+    direction = "rose" if change > 0 else "fell" if change < 0 else "stayed flat"
+    steps = np.diff(means)
+    against = int(np.sum(steps < 0)) if change > 0 else int(np.sum(steps > 0)) if change < 0 else int(np.sum(steps != 0))
+    moves = "moved" if change == 0 else "fell" if change > 0 else "rose"
+    return f"{direction} from {means[0]:.3f} to {means[-1]:.3f} ({moves} at {against} of {len(steps)} evaluation steps)"
+
+
+def write_report(experiment_dir: str, config: NeedleExperiment) -> str:
+    curves, finals = {}, {}
+    for run_name, experiment in config.runs():
+        run_dir = os.path.join(experiment_dir, run_name)
+        if os.path.exists(os.path.join(run_dir, "eval.csv")):
+            curves[run_name] = with_timeouts(report.read_csv(os.path.join(run_dir, "eval.csv")))
+        rows = runner.final_rows(run_dir, experiment)
+        if rows is not None:
+            finals[run_name] = with_timeouts(rows)
+    ppo = config.ppo
+    lines = [
+        f"# {config.name}", "",
+        f"PPO on needle_lift with the {' and '.join(config.reward_sets)} reward sets of [surgical2024handover] "
+        f"({config.lift_env_steps} env steps per seed each), then on needle_handover from scratch "
+        f"({config.handover_env_steps} env steps per seed, {config.handover_task.reward_set} reward); "
+        f"{config.run.num_seeds} seeds per run (base seed {config.run.seed}), {ppo.num_envs} envs x {ppo.unroll_length} "
+        f"steps per iteration. Evaluation every {config.run.eval_every} iterations: {ppo.num_eval_envs} episodes per seed "
+        "with the deterministic policy. Subtask rates: the share of episodes that passed the test at some step; "
+        "terminations: success, failure (needle fell off the table), timeout (neither, within `episode_length`: "
+        f"{config.lift_task.episode_length} steps for the lift, {config.handover_task.episode_length} for the handover). "
+        "Mean over seeds ± 95% CI (Student t).", "",
+    ]  # fmt: skip
+    if not finals:
+        lines += ["No run has finished yet: no final evaluation.", ""]
+    else:
+        columns = SUBTASKS + TERMINATIONS[1:]
+        lines += ["## Final evaluation", "", "| run | env steps per seed | " + " | ".join(columns) + " | wall-clock s |",
+                  "| --- | --- |" + " --- |" * (len(columns) + 1)]  # fmt: skip
+        for run_name, rows in finals.items():
+            cells = [mean_ci(rows, f"eval/{c}") for c in columns]
+            lines.append(f"| {run_name} | {int(rows[0]['env_steps'])} | " + " | ".join(cells)
+                         + f" | {runner.wall_clock_s(os.path.join(experiment_dir, run_name)):.0f} |")  # fmt: skip
+        if "handover" in finals:
+            rows = finals["handover"]
+            lines += ["", f"Handover: success is the handover's (arm 2 holds the needle at the target); mean final phase "
+                      f"{mean_ci(rows, 'eval/phase')} (0 lift, 1 present, 2 exchange, 3 received), arm 2's grasp test "
+                      f"at the end {mean_ci(rows, 'eval/receiver/grasp')}."]  # fmt: skip
+        lines.append("")
+    lift_curves = {name: rows for name, rows in curves.items() if name != "handover"}
+    if lift_curves:
+        report.plot_comparison(lift_curves, [f"eval/{s}" for s in SUBTASKS], os.path.join(experiment_dir, "subtasks.png"),
+                               f"{config.name}: needle_lift subtask success")  # fmt: skip
+        report.plot_comparison(lift_curves, [f"eval/{t}" for t in TERMINATIONS], os.path.join(experiment_dir, "terminations.png"),
+                               f"{config.name}: needle_lift terminations")  # fmt: skip
+        lines += ["## Training curves", "", "![subtask success](subtasks.png)", "", "![terminations](terminations.png)", ""]
+    if "handover" in curves:
+        report.plot_comparison({"handover": curves["handover"]}, ["eval/success", "eval/phase", "eval/failure", "eval/timeout"],
+                               os.path.join(experiment_dir, "handover.png"), f"{config.name}: needle_handover")  # fmt: skip
+        lines += ["![handover](handover.png)", ""]
+    if lift_curves:
+        lines += comparison_lines(lift_curves, finals)
+    lines += report.filmstrip_lines(experiment_dir, {name: os.path.join(experiment_dir, name) for name, _ in config.runs()})
+    path = os.path.join(experiment_dir, "report.md")
+    with open(path, "w") as f:
+        f.write("\n".join(lines) + "\n")
+    return path
+
+
+def comparison_lines(lift_curves: dict[str, list[dict]], finals: dict[str, list[dict]]) -> list[str]:
+    """The paper's claims beside what this experiment's lift curves show (means over seeds per evaluation)."""
+    lines = ["## Against the paper", "",
+             "[surgical2024handover] reports grasp and lift rewards that rise steadily, timeouts that steadily "
+             "decrease, drops that spike and then level off, and sparse rewards reaching performance comparable to "
+             "dense ones. Its curves are reward terms; here the subtask rates stand for them. These runs show:", ""]  # fmt: skip
+    for name, rows in lift_curves.items():
+        moved = {m: trend(report.by_iteration(rows, f"eval/{m}")[1]) for m in ("grasp", "lift", "failure", "timeout")}
+        lines.append(f"- {name}: " + "; ".join(f"{m} {text}" for m, text in moved.items()) + ".")
+    finished = {name: np.mean([r["eval/success"] for r in rows]) for name, rows in finals.items() if name in lift_curves}
+    if len(finished) >= 2:
+        best = max(finished.values())
+        leaders = [name for name, value in finished.items() if value == best]
+        if len(leaders) > 1:
+            lines.append(f"- Final success is equal ({best:.3f}) for {', '.join(leaders)}: no reward set is better at this budget.")
+        else:
+            lines.append(f"- {leaders[0]} has the highest final success ({best:.3f}; "
+                         + ", ".join(f"{n} {v:.3f}" for n, v in finished.items() if n != leaders[0]) + ").")  # fmt: skip
+    return lines + ["", "Few evaluations, seeds or env steps make these trends noise; read them with the CIs above.", ""]
