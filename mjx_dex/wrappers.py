@@ -150,7 +150,8 @@ class ObservationHistory(Wrapper):
 
 
 class DivergenceGuard(Wrapper):
-    """Turns a diverged simulation (non-finite qpos, qvel or observation) into a termination.
+    """Turns a diverged simulation (non-finite qpos, qvel, observation, reward or reward
+    component) into a termination.
 
     The diverged environment gets done = 1, zero rewards and finite observations, and
     ``metrics["diverged"] = 1``; ``AutoReset`` then starts it afresh. Other
@@ -163,7 +164,8 @@ class DivergenceGuard(Wrapper):
 
     def step(self, state: State, action: jax.Array) -> State:
         next_state = self.env.step(state, action)
-        leaves = [*_physics_leaves(next_state.pipeline_state), *jax.tree.leaves(next_state.obs)]
+        leaves = [*_physics_leaves(next_state.pipeline_state), *jax.tree.leaves(next_state.obs), next_state.reward,
+                  *jax.tree.leaves(next_state.info.get("rewards", {}))]  # fmt: skip
         finite = jnp.all(jnp.stack([jnp.all(jnp.isfinite(leaf)) for leaf in leaves]))
         diverged = ~finite
         zero_if_diverged = lambda x: jnp.where(diverged, jnp.zeros_like(x), x)

@@ -146,3 +146,21 @@ def test_agent_variants_differ_only_in_rewards_and_critics():
     assert strip(variants["ppo"]) == strip(variants["multi_critic"]) == strip(variants["single_composite"]) == base
     with pytest.raises(ConfigError, match="agent"):
         agent_variant(base, "marl", (1.0, 1.0, 1.0))
+
+
+def test_a_non_finite_nll_gets_zero_curiosity_reward_and_stays_out_of_the_batch_mean():
+    import jax.numpy as jnp
+
+    from mjx_dex.agents.curiosity import Curiosity
+
+    curiosity = Curiosity((8,), 2, "tanh", 1e-3, 1.0, 0.99)
+    state = curiosity.init(jax.random.PRNGKey(0), jnp.zeros(2), 1, num_envs=2)
+    raw = jnp.array([[1.0, jnp.nan], [3.0, 5.0]])  # (time, envs)
+    rewards, updated = curiosity.rewards(state, raw)
+    clean_rewards, _ = curiosity.rewards(state, jnp.array([[1.0, 0.0], [3.0, 5.0]]))
+    assert bool(jnp.all(jnp.isfinite(rewards))) and float(rewards[0, 1]) == 0.0
+    assert all(bool(jnp.all(jnp.isfinite(leaf))) for leaf in jax.tree.leaves(updated))
+    # centred by the mean of the three finite values, 3: [[-2, 0], [0, +2]], then one common scale
+    centred = np.asarray(rewards) * np.sqrt(float(updated.return_stats.sum_squared_deviations / updated.return_stats.count) + 1e-8)
+    np.testing.assert_allclose(centred, [[-2.0, 0.0], [0.0, 2.0]], rtol=1e-5, atol=1e-6)
+    assert not np.allclose(np.asarray(rewards), np.asarray(clean_rewards))

@@ -24,7 +24,7 @@ from toy_tasks import PointReach
 PATH = os.path.join(os.path.dirname(__file__), "data", "ppo_reference.json")
 EPISODE_LENGTH = 10
 REFERENCE = json.load(open(PATH))
-ADDED_SINCE_RECORDED = {"metrics": {"train/skipped_updates": 0.0}}
+ADDED_SINCE_RECORDED = {"metrics": {"train/skipped_updates": 0.0, "train/nonfinite_curiosity": 0.0}}
 """Metrics added after the reference was recorded, with the value they must have in it."""
 
 
@@ -51,7 +51,7 @@ def test_ppo_reproduces_the_recorded_run(name):
             continue
         added = ADDED_SINCE_RECORDED.get(section, {})
         assert set(actual[section]) - set(added) == set(expected[section]), section
-        for key, value in added.items():
+        for key, value in ((k, v) for k, v in added.items() if k in actual[section]):
             np.testing.assert_array_equal(np.asarray(actual[section][key]), value, err_msg=f"{section} {key}")
         for key, values in expected[section].items():
             np.testing.assert_allclose(np.asarray(actual[section][key]), np.asarray(values, np.float32), rtol=1e-5,

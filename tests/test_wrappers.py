@@ -132,3 +132,28 @@ def test_vmap_wrapper_refuses_wrong_batch_shapes():
     state = env.reset(jax.random.split(jax.random.PRNGKey(0), 3))
     with pytest.raises(ValueError, match=r"\(num_envs, 1\)"):
         env.step(state, jnp.zeros((3, 2)))
+
+
+def test_a_non_finite_reward_component_terminates_only_its_environment():
+    class NaNRewardInEnvZero(PointReach):
+        """PointReach whose reward component turns NaN where the goal is the first env's."""
+
+        def step(self, state, action):
+            next_state = super().step(state, action)
+            poisoned = state.info["goal"] == self.poisoned_goal
+            rewards = {k: jnp.where(poisoned, jnp.nan, v) for k, v in next_state.info["rewards"].items()}
+            return next_state.replace(info={**next_state.info, "rewards": rewards})
+
+    keys = jax.random.split(jax.random.PRNGKey(3), 8)
+    plain = wrappers.VmapWrapper(wrappers.DivergenceGuard(PointReach()))
+    state = plain.reset(keys)
+    task = NaNRewardInEnvZero()
+    task.poisoned_goal = state.info["goal"][0]
+    guarded = wrappers.VmapWrapper(wrappers.DivergenceGuard(task))
+    action = jnp.full((8, 1), 0.1)
+    ours, reference = guarded.step(guarded.reset(keys), action), plain.step(state, action)
+    assert float(ours.metrics["diverged"][0]) == 1.0 and float(ours.done[0]) == 1.0 and float(ours.reward[0]) == 0.0
+    assert float(jnp.sum(ours.metrics["diverged"])) == 1.0
+    assert all(bool(jnp.all(jnp.isfinite(v))) for v in jax.tree.leaves((ours.reward, ours.info["rewards"], ours.obs)))
+    np.testing.assert_array_equal(np.asarray(ours.reward[1:]), np.asarray(reference.reward[1:]))
+    np.testing.assert_array_equal(np.asarray(ours.obs["state"][1:]), np.asarray(reference.obs["state"][1:]))

@@ -21,6 +21,7 @@ from flax import struct
 
 from mjx_dex import normalization
 from mjx_dex.agents.ppo_losses import gaussian_log_prob
+from mjx_dex.agents.updates import guarded_update
 from mjx_dex.models.networks import GaussianDynamics
 
 
@@ -64,8 +65,11 @@ class Curiosity:
         """Normalised r_unc of a time-major (time, envs) batch of NLLs, and the updated statistics.
 
         r_unc = (nll - mean_batch(nll)) / std(R), R the running discounted return of the
-        centred nll (per env, across episodes and iterations)."""
-        centred = raw_nll - jnp.mean(raw_nll)
+        centred nll (per env, across episodes and iterations). A non-finite nll (a diverged
+        transition) is centred to 0 (so r_unc = 0) and stays out of the batch mean."""
+        finite = jnp.isfinite(raw_nll)
+        masked_mean = jnp.sum(jnp.where(finite, raw_nll, 0.0)) / jnp.maximum(jnp.sum(finite), 1)
+        centred = jnp.where(finite, raw_nll - jnp.where(jnp.all(finite), jnp.mean(raw_nll), masked_mean), 0.0)
 
         def discounted(running, reward):
             running = self.discount * running + reward
@@ -80,5 +84,5 @@ class Curiosity:
     def update(self, curiosity: CuriosityState, loss_fn: Callable[[dict], jax.Array]) -> tuple[CuriosityState, jax.Array]:
         """One optimiser step on ``loss_fn(params)`` (eq. 3: the mean NLL of a minibatch)."""
         loss, grads = jax.value_and_grad(loss_fn)(curiosity.params)
-        updates, opt_state = self.optimizer.update(grads, curiosity.opt_state, curiosity.params)
-        return curiosity.replace(params=optax.apply_updates(curiosity.params, updates), opt_state=opt_state), loss
+        params, opt_state, _ = guarded_update(self.optimizer, grads, curiosity.opt_state, curiosity.params)
+        return curiosity.replace(params=params, opt_state=opt_state), loss

@@ -430,7 +430,8 @@ class PPO:
             component_rewards = component_rewards.at[..., index].set(unc * cfg.reward_scaling)
             metrics.update({
                 "curiosity/r_unc_mean": jnp.mean(unc), "curiosity/r_unc_std": jnp.std(unc),
-                "curiosity/nll_mean": jnp.mean(raw_unc),
+                "curiosity/nll_mean": jnp.mean(jnp.where(jnp.isfinite(raw_unc), raw_unc, 0.0)),
+                "train/nonfinite_curiosity": jnp.sum(~jnp.isfinite(raw_unc)).astype(jnp.float32),
             })  # fmt: skip
         if cfg.multi_critic:
             head_rewards = component_rewards
