@@ -207,3 +207,31 @@ def test_config_refuses_inconsistent_values_naming_the_field(overrides, field):
 def test_agent_refuses_an_observation_the_task_lacks():
     with pytest.raises(ConfigError, match="'value_obs_key'.*'camera'"):
         SAC(dataclasses.replace(CONFIG, value_obs_key="camera"), PointReach(), EPISODE_LENGTH)
+
+
+class FaultyPointReach(PointReach):
+    """PointReach whose physics turns NaN once the point passes x = 0.6 (a diverging simulation)."""
+
+    def step(self, state, action):
+        next_state = super().step(state, action)
+        position = jnp.where(next_state.pipeline_state > 0.6, jnp.nan, next_state.pipeline_state)
+        return next_state.replace(pipeline_state=position, obs=self._obs(position, state.info["goal"]))
+
+
+def test_diverging_environments_never_reach_the_replay_buffer_or_the_parameters():
+    config = dataclasses.replace(CONFIG, num_envs=8, num_iterations=6, min_replay_size=64, utd_ratio=2.0)
+    agent = agents.make("sac", config, FaultyPointReach(), EPISODE_LENGTH)
+    state = jax.jit(agent.init)(jax.random.PRNGKey(0))
+    iterate = jax.jit(agent.iteration)
+    diverged = 0.0
+    for _ in range(config.num_iterations):
+        state, metrics = iterate(state)
+        diverged += float(metrics["train/diverged"])
+        assert float(metrics["train/skipped_updates"]) == 0.0
+    assert diverged > 0  # random warm-up actions push some points past 0.6
+    size = int(state.buffer.size)
+    assert size == config.num_iterations * config.env_steps_per_iteration
+    for leaf in jax.tree.leaves(state.buffer.data):
+        assert np.all(np.isfinite(np.asarray(leaf)[:size]))
+    params = (state.policy_params, state.q_params, state.target_q_params, state.log_alpha, state.obs_stats)
+    assert all(np.all(np.isfinite(np.asarray(leaf))) for leaf in jax.tree.leaves(params))
