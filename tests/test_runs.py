@@ -201,3 +201,53 @@ def test_a_corrupted_latest_checkpoint_is_reported_and_the_older_one_resumes_exa
     resumed, uninterrupted = final_state(copy, smoke_config(tmp_path_runs, 2)), final_state(full, smoke_config(tmp_path_runs, 2))
     for a, b in zip(jax.tree.leaves(resumed), jax.tree.leaves(uninterrupted)):
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+
+
+KILL_SCRIPT = """
+import os, signal, sys
+import orbax.checkpoint as ocp
+from mjx_dex.experiments import report, runner
+from mjx_dex.experiments.run import main
+
+point, nth, out = sys.argv[1], int(sys.argv[2]), sys.argv[3]
+calls = [0]
+
+def killing(function):
+    def wrapper(*args, **kwargs):
+        calls[0] += 1
+        if calls[0] == nth:
+            os.kill(os.getpid(), signal.SIGKILL)
+        return function(*args, **kwargs)
+    return wrapper
+
+if point == "checkpoint":  # orbax has started writing the step (temporary directory), not yet committed it
+    ocp.CheckpointManager.wait_until_finished = killing(ocp.CheckpointManager.wait_until_finished)
+elif point == "evaluation":
+    runner.eval_keys = killing(runner.eval_keys)
+elif point == "report":
+    report.write_report = killing(report.write_report)
+sys.exit(main(["quickstart", "--smoke", "--run.progress", "false", "--run.output_dir", out, "--agent.num_iterations", "3"]))
+"""
+
+
+@pytest.fixture(scope="module")
+def three_iterations(runs):
+    tmp_path_runs = runs[0]
+    return runner.run(smoke_config(tmp_path_runs, 3))
+
+
+@pytest.mark.parametrize("point, nth", [("checkpoint", 2), ("evaluation", 3), ("report", 1)])
+def test_a_run_killed_at_any_point_resumes_to_the_uninterrupted_result(runs, three_iterations, tmp_path, point, nth):
+    tmp_path_runs = runs[0]
+    killed = subprocess.run([sys.executable, "-c", KILL_SCRIPT, point, str(nth), str(tmp_path)], cwd=REPO,
+                            capture_output=True, text=True, timeout=900)  # fmt: skip
+    assert killed.returncode == -9, killed.stderr[-2000:]
+    (run_dir,) = [str(p) for p in (tmp_path / "quickstart").iterdir()]
+    runner.run(smoke_config(tmp_path_runs, 3), resume=run_dir)
+    for name in ("train.csv", "eval.csv"):
+        with open(os.path.join(three_iterations, name)) as f, open(os.path.join(run_dir, name)) as g:
+            assert f.read() == g.read(), name  # every iteration once, the same values
+    assert os.path.exists(os.path.join(run_dir, "report.md")) and os.path.exists(os.path.join(run_dir, "policy", "policy.json"))
+    config = smoke_config(tmp_path_runs, 3)
+    for a, b in zip(jax.tree.leaves(final_state(run_dir, config)), jax.tree.leaves(final_state(three_iterations, config))):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
