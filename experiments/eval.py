@@ -160,9 +160,10 @@ def evaluate(run_dir: str, config: EvalConfig, task_overrides: dict[str, str]) -
     deterministic, stochastic = programs(experiment.agent_name, experiment.agent, task_name, task_config, num_envs, agent, eval_env)
 
     final_keys = runner.eval_keys(experiment, experiment.agent.num_iterations)
+    keys = {s: final_keys[s] if config.eval_seed < 0 else jax.random.fold_in(jax.random.PRNGKey(config.eval_seed), s) for s in seeds}
     rows, per_episode = [], {}
     for seed in seeds:
-        key = final_keys[seed] if config.eval_seed < 0 else jax.random.fold_in(jax.random.PRNGKey(config.eval_seed), seed)
+        key = keys[seed]
         for mode in modes:
             metrics = jax.device_get((deterministic if mode == "deterministic" else stochastic)(policies[seed].params, key))
             per_episode[(seed, mode)] = metrics
@@ -178,8 +179,7 @@ def evaluate(run_dir: str, config: EvalConfig, task_overrides: dict[str, str]) -
     videos = []
     if config.video:
         videos = record_episodes(out, task, eval_env, agent, policies[seeds[0]], per_episode[(seeds[0], modes[0])],
-                                 final_keys[seeds[0]] if config.eval_seed < 0 else
-                                 jax.random.fold_in(jax.random.PRNGKey(config.eval_seed), seeds[0]), num_envs)  # fmt: skip
+                                 keys[seeds[0]], num_envs)  # fmt: skip
     if config.export_npz:
         saved_policy.export_npz(config.export_npz, [policies[s] for s in seeds])
     write_report(out, settings, rows, modes, videos)

@@ -96,14 +96,8 @@ def run(config: GraspAlgosExperiment, resume: str | None = None) -> str:
     """Trains every run (resuming unfinished ones), evaluates finished ones; returns the directory."""
     experiment_dir = runner.open_experiment_dir(config, resume)
     start = time.perf_counter()
-    for agent, factor, experiment in config.runs():
-        run_dir = os.path.join(experiment_dir, agent, run_name(factor))
-        remaining = config.run.stop_after_s - (time.perf_counter() - start)
-        if config.run.stop_after_s > 0 and remaining <= 0:
-            break
-        if runner.holds_final_evaluation(run_dir, experiment):
-            continue
-        runner.train_unless_complete(experiment, run_dir, remaining if config.run.stop_after_s > 0 else 0.0)
+    runs = [(os.path.join(experiment_dir, agent, run_name(factor)), experiment) for agent, factor, experiment in config.runs()]
+    runner.train_runs(runs, config.run.stop_after_s, start)
     write_report(experiment_dir, config)
     return experiment_dir
 

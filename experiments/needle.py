@@ -86,14 +86,8 @@ def run(config: NeedleExperiment, resume: str | None = None) -> str:
     """Trains every run (resuming unfinished ones, skipping finished ones), writes the report."""
     experiment_dir = runner.open_experiment_dir(config, resume)
     start = time.perf_counter()
-    for run_name, experiment in config.runs():
-        run_dir = os.path.join(experiment_dir, run_name)
-        remaining = config.run.stop_after_s - (time.perf_counter() - start)
-        if config.run.stop_after_s > 0 and remaining <= 0:
-            break
-        if runner.holds_final_evaluation(run_dir, experiment):
-            continue
-        runner.train_unless_complete(experiment, run_dir, remaining if config.run.stop_after_s > 0 else 0.0)
+    runs = [(os.path.join(experiment_dir, name), experiment) for name, experiment in config.runs()]
+    runner.train_runs(runs, config.run.stop_after_s, start)
     write_report(experiment_dir, config)
     return experiment_dir
 

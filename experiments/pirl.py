@@ -103,16 +103,9 @@ def run(config: PirlExperiment, resume: str | None = None) -> str:
         demo_store.save(demos_path, data)
         with open(os.path.join(experiment_dir, "demos", "summary.json"), "w") as f:
             json.dump(summary, f, indent=2)
-    for method, experiment in config.runs(experiment_dir):
-        run_dir = os.path.join(experiment_dir, method)
-        remaining = config.run.stop_after_s - (time.perf_counter() - start)
-        if config.run.stop_after_s > 0 and remaining <= 0:
-            break
-        if runner.holds_final_evaluation(run_dir, experiment):
-            continue
-        runner.train_unless_complete(experiment, run_dir, remaining if config.run.stop_after_s > 0 else 0.0)
-        if not runner.is_complete(run_dir, experiment):
-            break  # residual PPO needs BC's finished policy; later methods wait for the next chunk
+    runs = [(os.path.join(experiment_dir, method), experiment) for method, experiment in config.runs(experiment_dir)]
+    # residual PPO needs BC's finished policy: later methods wait for the next chunk
+    runner.train_runs(runs, config.run.stop_after_s, start, each_needs_the_last=True)
     write_report(experiment_dir, config)
     return experiment_dir
 

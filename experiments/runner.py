@@ -214,6 +214,23 @@ def train_unless_complete(config, run_dir: str, stop_after_s: float) -> None:
         run(config, run_dir=run_dir)
 
 
+def train_runs(runs, stop_after_s: float, start: float, each_needs_the_last: bool = False) -> None:
+    """Trains the ``(run_dir, experiment)`` pairs of a multi-run experiment in order: finished
+    ones (``holds_final_evaluation``) are skipped, unfinished ones resumed, all within
+    ``stop_after_s`` seconds since ``start`` (``time.perf_counter``; 0: no limit). With
+    ``each_needs_the_last``, it stops at the first run that did not finish (a later run
+    needs its result)."""
+    for run_dir, experiment in runs:
+        remaining = stop_after_s - (time.perf_counter() - start)
+        if stop_after_s > 0 and remaining <= 0:
+            break
+        if holds_final_evaluation(run_dir, experiment):
+            continue
+        train_unless_complete(experiment, run_dir, remaining if stop_after_s > 0 else 0.0)
+        if each_needs_the_last and not is_complete(run_dir, experiment):
+            break
+
+
 def is_complete(run_dir: str, config) -> bool:
     """Whether ``run_dir`` holds a checkpoint at the config's final iteration."""
     checkpoints = os.path.join(run_dir, "checkpoints")

@@ -136,3 +136,53 @@ def cube_rotation_quats() -> jax.Array:
 def exponential_moving_average(previous: jax.Array, value: jax.Array, eta: float) -> jax.Array:
     """ahn2025kinesthetic's action filter: a~_t = eta a_t + (1 - eta) a~_{t-1}."""
     return eta * value + (1.0 - eta) * previous
+
+
+def canonical_quat(q: jax.Array) -> jax.Array:
+    """The unit quaternion of q's rotation with w >= 0."""
+    q = quat_normalize(q)
+    return jnp.where(q[0] < 0.0, -q, q)
+
+
+def quat_to_rotation_vector(q: jax.Array) -> jax.Array:
+    """Axis x angle (angle in [0, pi]) of the unit quaternion q."""
+    q = jnp.where(q[0] < 0.0, -q, q)
+    sine = jnp.linalg.norm(q[1:])
+    return q[1:] * (2.0 * jnp.arctan2(sine, q[0]) / jnp.maximum(sine, 1e-9))
+
+
+def clip_norm(vector: jax.Array, max_norm: float) -> jax.Array:
+    """``vector`` scaled down to at most ``max_norm`` in Euclidean norm."""
+    norm = jnp.linalg.norm(vector)
+    return vector * jnp.minimum(1.0, max_norm / jnp.maximum(norm, 1e-12))
+
+
+def scale_to_unit_box(vector: jax.Array) -> jax.Array:
+    """``vector`` shrunk (direction kept) so that no component exceeds 1 in magnitude."""
+    return vector / jnp.maximum(1.0, jnp.max(jnp.abs(vector)))
+
+
+def quat_from_rotation_vector(rotation_vector: jax.Array) -> jax.Array:
+    """The unit quaternion turning by |v| rad about v / |v| (identity for v = 0)."""
+    angle = jnp.linalg.norm(rotation_vector)
+    axis = rotation_vector / jnp.maximum(angle, 1e-12)
+    return jnp.concatenate([jnp.cos(angle / 2.0)[None], jnp.sin(angle / 2.0) * axis])
+
+
+def solve_positive_definite(matrix: jax.Array, vector: jax.Array) -> jax.Array:
+    """matrix^-1 vector for a small symmetric positive definite matrix: Cholesky factorisation
+    and two triangular solves, unrolled into plain arithmetic (no LAPACK call)."""
+    n = matrix.shape[0]
+    lower = [[None] * n for _ in range(n)]
+    for j in range(n):
+        diagonal = jnp.sqrt(matrix[j, j] - sum(lower[j][k] ** 2 for k in range(j)))
+        lower[j][j] = diagonal
+        for i in range(j + 1, n):
+            lower[i][j] = (matrix[i, j] - sum(lower[i][k] * lower[j][k] for k in range(j))) / diagonal
+    forward = []
+    for i in range(n):
+        forward.append((vector[i] - sum(lower[i][k] * forward[k] for k in range(i))) / lower[i][i])
+    solution = [None] * n
+    for i in reversed(range(n)):
+        solution[i] = (forward[i] - sum(lower[k][i] * solution[k] for k in range(i + 1, n))) / lower[i][i]
+    return jnp.stack(solution)

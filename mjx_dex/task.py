@@ -25,7 +25,13 @@ import numpy as np
 from brax.envs.base import Env, State
 from mujoco import mjx
 
-__all__ = ["State", "MjxTask", "check_action_shape"]
+__all__ = ["State", "MjxTask", "check_action_shape", "observation_slices"]
+
+
+def observation_slices(fields, start: int = 0) -> dict[str, slice]:
+    """``{name: slice}`` of the consecutive blocks ``[(name, size), ...]`` of an observation vector from index ``start``."""
+    starts = start + np.cumsum([0] + [size for _, size in fields])
+    return {name: slice(int(s), int(s) + size) for (name, size), s in zip(fields, starts)}
 
 
 def check_action_shape(action: jax.Array, action_size: int, task_name: str) -> None:

@@ -168,7 +168,7 @@ from mujoco import mjx
 from mjx_dex import math as qmath
 from mjx_dex.config import check
 from mjx_dex.domain import WrapperConfig
-from mjx_dex.task import MjxTask, State, check_action_shape
+from mjx_dex.task import MjxTask, State, check_action_shape, observation_slices
 
 ARM_JOINTS = ("outer_yaw", "outer_pitch", "insertion", "instrument_roll", "wrist_pitch", "wrist_yaw")
 JAW_JOINTS = ("jaw_left", "jaw_right")
@@ -204,12 +204,9 @@ ARM_FIELDS = (("grasp_minus_ee", 3), ("needle_linear_velocity", 3), ("needle_ang
 ARM_STATE_SIZE = sum(size for _, size in ARM_FIELDS)
 
 
-def _slices(fields, start: int = 0) -> dict[str, slice]:
-    starts = start + np.cumsum([0] + [size for _, size in fields])
-    return {name: slice(int(s), int(s) + size) for (name, size), s in zip(fields, starts)}
 
 
-STATE_SLICES = _slices(ARM_FIELDS)
+STATE_SLICES = observation_slices(ARM_FIELDS)
 """Blocks of one arm's 14 values; arm 2's (handover) start at ARM_STATE_SIZE, the phase code at 28."""
 
 
@@ -226,7 +223,7 @@ def privileged_fields(n_arms: int) -> tuple[tuple[str, int], ...]:
 
 
 def privileged_slices(n_arms: int) -> dict[str, slice]:
-    return _slices(privileged_fields(n_arms))
+    return observation_slices(privileged_fields(n_arms))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -596,8 +593,8 @@ class NeedleTask(MjxTask):
         arm_actions = action.reshape(n, ARM_ACTION_SIZE)
         target_position = jnp.clip(info["ee_target_position"] + cfg.max_delta_position_m * arm_actions[:, :3],
                                    self._workspace_low, self._workspace_high)  # fmt: skip
-        turns = jax.vmap(_quat_from_rotation_vector)(cfg.max_delta_rotation_rad * arm_actions[:, 3:6])
-        target_quat = jax.vmap(lambda t, q: _canonical(qmath.quat_mul(t, q)))(turns, info["ee_target_quat"])
+        turns = jax.vmap(qmath.quat_from_rotation_vector)(cfg.max_delta_rotation_rad * arm_actions[:, 3:6])
+        target_quat = jax.vmap(lambda t, q: qmath.canonical_quat(qmath.quat_mul(t, q)))(turns, info["ee_target_quat"])
         grip = (arm_actions[:, 6] + 1.0) / 2.0
         data = state.pipeline_state
         ctrl = jnp.concatenate([
@@ -713,12 +710,12 @@ class NeedleTask(MjxTask):
         cfg = self.config
         ee_position, ee_quat = self._site_pose(data, self._ee_sites[arm])
         error = jnp.concatenate([
-            _clip_norm(target_position - ee_position, cfg.ik_position_clip_m),
-            _clip_norm(_rotation_vector(qmath.quat_mul(target_quat, qmath.quat_conjugate(ee_quat))), cfg.ik_rotation_clip_rad),
+            qmath.clip_norm(target_position - ee_position, cfg.ik_position_clip_m),
+            qmath.clip_norm(qmath.quat_to_rotation_vector(qmath.quat_mul(target_quat, qmath.quat_conjugate(ee_quat))), cfg.ik_rotation_clip_rad),
         ])  # fmt: skip
         jacobian = self.ee_jacobian(data, arm)
         gram = jacobian @ jacobian.T + cfg.ik_damping**2 * jnp.eye(6, dtype=jacobian.dtype)
-        dq = jacobian.T @ _solve_positive_definite(gram, error)
+        dq = jacobian.T @ qmath.solve_positive_definite(gram, error)
         q = data.qpos[self._arm_joints[arm]]
         return jnp.clip(q + dq, self._joint_low[arm], self._joint_high[arm])
 
@@ -741,9 +738,9 @@ class NeedleTask(MjxTask):
         above = (lateral < 0.0015) & (angle < 0.1)
         goal = jnp.where(above | close, grasp_position, grasp_position + jnp.array([0.0, 0.0, cfg.expert_hover_m]))
         goal = jnp.where(gripped, jnp.array([ee_position[0], ee_position[1], lift_height_m]), goal)
-        move = _scale_to_unit_box((goal - info["ee_target_position"][arm]) / cfg.max_delta_position_m)
-        turn = _rotation_vector(qmath.quat_mul(goal_quat, qmath.quat_conjugate(info["ee_target_quat"][arm])))
-        turn = jnp.where(gripped, 0.0, _scale_to_unit_box(turn / cfg.max_delta_rotation_rad))
+        move = qmath.scale_to_unit_box((goal - info["ee_target_position"][arm]) / cfg.max_delta_position_m)
+        turn = qmath.quat_to_rotation_vector(qmath.quat_mul(goal_quat, qmath.quat_conjugate(info["ee_target_quat"][arm])))
+        turn = jnp.where(gripped, 0.0, qmath.scale_to_unit_box(turn / cfg.max_delta_rotation_rad))
         return jnp.concatenate([move, turn, jnp.where(close | gripped, 1.0, -1.0)[None]])
 
     def expert_action(self, state: State, key: jax.Array) -> jax.Array:
@@ -899,50 +896,3 @@ class NeedleTask(MjxTask):
             privileged.append((info["target_steps"] / cfg.handover_hold_steps)[None])
         privileged = jnp.concatenate(privileged)
         return {"state": state.astype(jnp.float32), "privileged_state": privileged.astype(jnp.float32)}
-
-
-def _clip_norm(vector: jax.Array, max_norm: float) -> jax.Array:
-    norm = jnp.linalg.norm(vector)
-    return vector * jnp.minimum(1.0, max_norm / jnp.maximum(norm, 1e-12))
-
-
-def _scale_to_unit_box(vector: jax.Array) -> jax.Array:
-    """``vector`` shrunk (direction kept) so that no component exceeds 1 in magnitude."""
-    return vector / jnp.maximum(1.0, jnp.max(jnp.abs(vector)))
-
-
-def _canonical(q: jax.Array) -> jax.Array:
-    q = qmath.quat_normalize(q)
-    return jnp.where(q[0] < 0.0, -q, q)
-
-
-def _rotation_vector(q: jax.Array) -> jax.Array:
-    """Axis x angle (angle in [0, pi]) of the unit quaternion q."""
-    q = jnp.where(q[0] < 0.0, -q, q)
-    sine = jnp.linalg.norm(q[1:])
-    return q[1:] * (2.0 * jnp.arctan2(sine, q[0]) / jnp.maximum(sine, 1e-9))
-
-
-def _quat_from_rotation_vector(rotation_vector: jax.Array) -> jax.Array:
-    angle = jnp.linalg.norm(rotation_vector)
-    axis = rotation_vector / jnp.maximum(angle, 1e-12)
-    return jnp.concatenate([jnp.cos(angle / 2.0)[None], jnp.sin(angle / 2.0) * axis])
-
-
-def _solve_positive_definite(matrix: jax.Array, vector: jax.Array) -> jax.Array:
-    """matrix^-1 vector for a small symmetric positive definite matrix: an unrolled Cholesky
-    factorisation and two triangular solves in plain arithmetic (no LAPACK call; see space_grasp)."""
-    n = matrix.shape[0]
-    lower = [[None] * n for _ in range(n)]
-    for j in range(n):
-        diagonal = jnp.sqrt(matrix[j, j] - sum(lower[j][k] ** 2 for k in range(j)))
-        lower[j][j] = diagonal
-        for i in range(j + 1, n):
-            lower[i][j] = (matrix[i, j] - sum(lower[i][k] * lower[j][k] for k in range(j))) / diagonal
-    forward = []
-    for i in range(n):
-        forward.append((vector[i] - sum(lower[i][k] * forward[k] for k in range(i))) / lower[i][i])
-    solution = [None] * n
-    for i in reversed(range(n)):
-        solution[i] = (forward[i] - sum(lower[k][i] * solution[k] for k in range(i + 1, n))) / lower[i][i]
-    return jnp.stack(solution)

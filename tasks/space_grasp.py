@@ -134,7 +134,7 @@ from mujoco import mjx
 from mjx_dex import math as qmath
 from mjx_dex.config import check
 from mjx_dex.domain import WrapperConfig
-from mjx_dex.task import MjxTask, State, check_action_shape
+from mjx_dex.task import MjxTask, State, check_action_shape, observation_slices
 
 ARM_JOINTS = tuple(f"joint{i}" for i in range(1, 8))
 FINGER_JOINTS = ("finger_left", "finger_right")
@@ -159,13 +159,10 @@ PRIVILEGED_FIELDS = STATE_FIELDS + (
 """The blocks of ``obs["state"]`` / ``obs["privileged_state"]`` in order, with their sizes."""
 
 
-def _slices(fields) -> dict[str, slice]:
-    starts = np.cumsum([0] + [size for _, size in fields])
-    return {name: slice(int(start), int(start) + size) for (name, size), start in zip(fields, starts)}
 
 
-STATE_SLICES = _slices(STATE_FIELDS)
-PRIVILEGED_SLICES = _slices(PRIVILEGED_FIELDS)
+STATE_SLICES = observation_slices(STATE_FIELDS)
+PRIVILEGED_SLICES = observation_slices(PRIVILEGED_FIELDS)
 STATE_SIZE = sum(size for _, size in STATE_FIELDS)
 PRIVILEGED_SIZE = sum(size for _, size in PRIVILEGED_FIELDS)
 
@@ -377,7 +374,7 @@ class SpaceGrasp(MjxTask):
         cfg, info = self.config, state.info
         action = jnp.clip(action, -1.0, 1.0)
         target_position = self.clip_to_workspace(info["ee_target_position"] + cfg.position_step_m * action[:3])
-        target_quat = _canonical(qmath.quat_mul(_euler_xyz_quat(cfg.rotation_step_rad * action[3:6]), info["ee_target_quat"]))
+        target_quat = qmath.canonical_quat(qmath.quat_mul(_euler_xyz_quat(cfg.rotation_step_rad * action[3:6]), info["ee_target_quat"]))
         closure = (action[6] + 1.0) / 2.0
         ctrl = jnp.concatenate([self.joint_targets(state.pipeline_state, target_position, target_quat),
                                 (FINGER_OPEN_M * (1.0 - closure))[None]])  # fmt: skip
@@ -408,7 +405,7 @@ class SpaceGrasp(MjxTask):
         low, high = self.config.workspace_z_m
         position = position.at[2].set(jnp.clip(position[2], low, high))
         offset = position - self._workspace_centre
-        return self._workspace_centre + _clip_norm(offset, self.config.workspace_radius_m)
+        return self._workspace_centre + qmath.clip_norm(offset, self.config.workspace_radius_m)
 
     def in_workspace(self, position: jax.Array) -> jax.Array:
         low, high = self.config.workspace_z_m
@@ -427,12 +424,12 @@ class SpaceGrasp(MjxTask):
         cfg = self.config
         ee_position, ee_quat = self._site_pose(data, self._ee_site)
         error = jnp.concatenate([
-            _clip_norm(target_position - ee_position, cfg.ik_position_clip_m),
-            _clip_norm(_rotation_vector(qmath.quat_mul(target_quat, qmath.quat_conjugate(ee_quat))), cfg.ik_rotation_clip_rad),
+            qmath.clip_norm(target_position - ee_position, cfg.ik_position_clip_m),
+            qmath.clip_norm(qmath.quat_to_rotation_vector(qmath.quat_mul(target_quat, qmath.quat_conjugate(ee_quat))), cfg.ik_rotation_clip_rad),
         ])  # fmt: skip
         jacobian = self.ee_jacobian(data)
         gram = jacobian @ jacobian.T + cfg.ik_damping**2 * jnp.eye(6, dtype=jacobian.dtype)
-        dq = jacobian.T @ _solve_positive_definite(gram, error)
+        dq = jacobian.T @ qmath.solve_positive_definite(gram, error)
         return jnp.clip(data.qpos[:7] + dq, self._joint_low, self._joint_high)
 
     # -- the scripted expert ------------------------------------------------------
@@ -452,9 +449,9 @@ class SpaceGrasp(MjxTask):
         close = ((distance < 0.01) & (rotation_error < 0.1)) | ((info["closure"] > CLOSED_COMMAND) & (distance < 0.025))
         on_axis = (lateral < 0.01) & (rotation_error < 0.15)
         goal = handle_position - jnp.where(on_axis | close, 0.0, cfg.pregrasp_offset_m) * approach_axis
-        move = _scale_to_unit_box((goal - info["ee_target_position"]) / cfg.position_step_m)
-        turn = _rotation_vector(qmath.quat_mul(handle_quat, qmath.quat_conjugate(info["ee_target_quat"])))
-        turn = _scale_to_unit_box(turn / cfg.rotation_step_rad)
+        move = qmath.scale_to_unit_box((goal - info["ee_target_position"]) / cfg.position_step_m)
+        turn = qmath.quat_to_rotation_vector(qmath.quat_mul(handle_quat, qmath.quat_conjugate(info["ee_target_quat"])))
+        turn = qmath.scale_to_unit_box(turn / cfg.rotation_step_rad)
         action = jnp.concatenate([move, turn, jnp.where(close, 1.0, -1.0)[None]])
         return jnp.clip(action + cfg.expert_noise * jax.random.normal(key, (ACTION_SIZE,)), -1.0, 1.0)
 
@@ -500,7 +497,7 @@ class SpaceGrasp(MjxTask):
             "segment_distance_m": segment_distance,
             "position_error_m": position_error,
             "orientation_error_rad": orientation_error,
-            "orientation_error_vector": _rotation_vector(qmath.quat_mul(handle_quat, qmath.quat_conjugate(ee_quat))),
+            "orientation_error_vector": qmath.quat_to_rotation_vector(qmath.quat_mul(handle_quat, qmath.quat_conjugate(ee_quat))),
             "tool_velocity": data.qvel[9:12],
             "tool_angular_velocity": qmath.quat_rotate(qmath.quat_normalize(tool_quat), data.qvel[12:15]),
             "tool_speed_m_s": jnp.linalg.norm(data.qvel[9:12]),
@@ -571,49 +568,15 @@ def _random_vector(rng: jax.Array, max_norm: float) -> jax.Array:
     return _random_direction(direction_rng) * jax.random.uniform(norm_rng, (), maxval=max_norm)
 
 
-def _clip_norm(vector: jax.Array, max_norm: float) -> jax.Array:
-    norm = jnp.linalg.norm(vector)
-    return vector * jnp.minimum(1.0, max_norm / jnp.maximum(norm, 1e-12))
 
 
-def _scale_to_unit_box(vector: jax.Array) -> jax.Array:
-    """``vector`` shrunk (direction kept) so that no component exceeds 1 in magnitude."""
-    return vector / jnp.maximum(1.0, jnp.max(jnp.abs(vector)))
 
 
-def _canonical(q: jax.Array) -> jax.Array:
-    """The unit quaternion of q's rotation with w >= 0."""
-    q = qmath.quat_normalize(q)
-    return jnp.where(q[0] < 0.0, -q, q)
 
 
-def _rotation_vector(q: jax.Array) -> jax.Array:
-    """Axis x angle (angle in [0, pi]) of the unit quaternion q."""
-    q = jnp.where(q[0] < 0.0, -q, q)
-    sine = jnp.linalg.norm(q[1:])
-    return q[1:] * (2.0 * jnp.arctan2(sine, q[0]) / jnp.maximum(sine, 1e-9))
 
 
 def _euler_xyz_quat(angles_rad: jax.Array) -> jax.Array:
     """Quaternion of Rz(c) Ry(b) Rx(a) for angles (a, b, c): turns about the fixed x, then y, then z axes."""
     x, y, z = (qmath.quat_from_axis_angle(jnp.eye(3)[i], angles_rad[i]) for i in range(3))
     return qmath.quat_mul(z, qmath.quat_mul(y, x))
-
-
-def _solve_positive_definite(matrix: jax.Array, vector: jax.Array) -> jax.Array:
-    """matrix^-1 vector for a small symmetric positive definite matrix: Cholesky factorisation
-    and two triangular solves, unrolled into plain arithmetic (no LAPACK call)."""
-    n = matrix.shape[0]
-    lower = [[None] * n for _ in range(n)]
-    for j in range(n):
-        diagonal = jnp.sqrt(matrix[j, j] - sum(lower[j][k] ** 2 for k in range(j)))
-        lower[j][j] = diagonal
-        for i in range(j + 1, n):
-            lower[i][j] = (matrix[i, j] - sum(lower[i][k] * lower[j][k] for k in range(j))) / diagonal
-    forward = []
-    for i in range(n):
-        forward.append((vector[i] - sum(lower[i][k] * forward[k] for k in range(i))) / lower[i][i])
-    solution = [None] * n
-    for i in reversed(range(n)):
-        solution[i] = (forward[i] - sum(lower[k][i] * solution[k] for k in range(i + 1, n))) / lower[i][i]
-    return jnp.stack(solution)

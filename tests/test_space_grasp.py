@@ -24,9 +24,10 @@ from scipy.spatial.transform import Rotation
 
 from mjx_dex import tasks, wrappers
 from mjx_dex.config import ConfigError, apply_overrides
+from mjx_dex.math import solve_positive_definite
 from mjx_dex.tasks.space_grasp import (
     HOME_QPOS_RAD, PHASES, PRIVILEGED_SIZE, PRIVILEGED_SLICES, REWARD_TERMS, STATE_SIZE, STATE_SLICES, WORKSPACE_CENTRE_M,
-    RewardScales, _solve_positive_definite,
+    RewardScales,
 )  # fmt: skip
 
 NUM_STEPS = 70
@@ -166,7 +167,7 @@ def test_the_unrolled_solve_matches_numpy():
     for _ in range(3):
         a = rng.normal(size=(6, 7))
         matrix, vector = a @ a.T + 0.05**2 * np.eye(6), rng.normal(size=6)
-        np.testing.assert_allclose(_solve_positive_definite(jnp.asarray(matrix), jnp.asarray(vector)), np.linalg.solve(matrix, vector), rtol=1e-4, atol=1e-4)
+        np.testing.assert_allclose(solve_positive_definite(jnp.asarray(matrix), jnp.asarray(vector)), np.linalg.solve(matrix, vector), rtol=1e-4, atol=1e-4)
 
 
 # -- resets -------------------------------------------------------------------------

@@ -251,13 +251,18 @@ class DQN:
         index = jnp.argmax(self._q(policy_params["q"], policy_params["obs_stats"], obs), axis=-1)
         return self.action_table[index]
 
+    def epsilon_greedy_index(self, q_params, obs_stats, obs: dict, key: jax.Array, epsilon) -> jax.Array:
+        """Per observation: a uniformly random action index with probability ``epsilon``, else the greedy one."""
+        explore_key, random_key = jax.random.split(key)
+        greedy = jnp.argmax(self._q(q_params, obs_stats, obs), axis=-1)
+        random_index = jax.random.randint(random_key, greedy.shape, 0, self.num_actions)
+        explore = jax.random.uniform(explore_key, greedy.shape) < epsilon
+        return jnp.where(explore, random_index, greedy).astype(jnp.int32)
+
     def sample_action(self, policy_params: dict, obs: dict, key: jax.Array) -> jax.Array:
         """Epsilon-greedy with the final exploration rate ``epsilon_end``."""
-        explore_key, random_key = jax.random.split(key)
-        greedy = jnp.argmax(self._q(policy_params["q"], policy_params["obs_stats"], obs), axis=-1)
-        random_index = jax.random.randint(random_key, greedy.shape, 0, self.num_actions)
-        explore = jax.random.uniform(explore_key, greedy.shape) < self.config.epsilon_end
-        return self.action_table[jnp.where(explore, random_index, greedy)]
+        index = self.epsilon_greedy_index(policy_params["q"], policy_params["obs_stats"], obs, key, self.config.epsilon_end)
+        return self.action_table[index]
 
     def per_env(self, state: DQNState):
         """True on the leaves of ``env_state`` (leading axis: environments), False elsewhere
@@ -322,11 +327,7 @@ class DQN:
         epsilon = self.epsilon(state)
 
         def policy_step(obs, key):
-            explore_key, random_key = jax.random.split(key)
-            greedy = jnp.argmax(self._q(state.q_params, state.obs_stats, obs), axis=-1)
-            random_index = jax.random.randint(random_key, greedy.shape, 0, self.num_actions)
-            explore = jax.random.uniform(explore_key, greedy.shape) < epsilon
-            index = jnp.where(explore, random_index, greedy).astype(jnp.int32)
+            index = self.epsilon_greedy_index(state.q_params, state.obs_stats, obs, key, epsilon)
             return self.action_table[index], {"action_index": index}
 
         env_state, rollout = acting.rollout(
