@@ -28,18 +28,21 @@ def gradient_steps_per_iteration(config) -> int:
     return config.num_epochs * config.num_minibatches
 
 
-def measure(agent_name: str, task, episode_length: int, num_envs: int | None, iterations: int, repeats: int,
-            warmup: int) -> dict:  # fmt: skip
-    config = agents.config_class(agent_name)()
-    if num_envs:
-        config = dataclasses.replace(config, num_envs=num_envs)
-    agent = agents.make(agent_name, config, task, episode_length)
+def first_iteration(agent_name: str, task, episode_length: int, config):
+    """Builds the agent, compiles and runs ``init`` and one ``iteration``: (state, jitted
+    iteration, wall seconds from building the agent to the end of that iteration)."""
     start = time.perf_counter()
+    agent = agents.make(agent_name, config, task, episode_length)
     state = jax.jit(agent.init)(jax.random.PRNGKey(0))
     iteration = jax.jit(agent.iteration)
     state, metrics = iteration(state)
     jax.block_until_ready(metrics)
-    first_iteration_s = time.perf_counter() - start
+    return state, iteration, time.perf_counter() - start
+
+
+def measure(agent_name: str, task, episode_length: int, config, iterations: int, repeats: int, warmup: int) -> dict:
+    """Throughput of ``agent_name`` with ``config`` on ``task`` (see the module docstring)."""
+    state, iteration, first_iteration_s = first_iteration(agent_name, task, episode_length, config)
     learning_starts = math.ceil(getattr(config, "min_replay_size", 0) / config.env_steps_per_iteration)
     for _ in range(max(warmup, learning_starts + 1)):
         state, metrics = iteration(state)
@@ -76,10 +79,12 @@ def main() -> None:
     parser.add_argument("--out", default="")
     args = parser.parse_args()
     task = tasks.make(args.task)
-    rows = [
-        measure(name, task, task.config.episode_length, args.num_envs or None, args.iterations, args.repeats, args.warmup)
-        for name in args.agents.split(",")
-    ]
+    rows = []
+    for name in args.agents.split(","):
+        config = agents.config_class(name)()
+        if args.num_envs:
+            config = dataclasses.replace(config, num_envs=args.num_envs)
+        rows.append(measure(name, task, task.config.episode_length, config, args.iterations, args.repeats, args.warmup))
     device = jax.devices()[0].device_kind
     print(f"{args.task} on {device}, jax {jax.__version__}\n")
     print("| agent | envs | env steps/iteration | gradient steps/iteration | batch | env steps/s | gradient steps/s | first iteration s |")

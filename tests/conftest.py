@@ -21,7 +21,7 @@ jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
 # them on different workers and fills in with the short files.
 SLOW_FILES_FIRST = (
     "test_needle_experiment.py", "test_kinesthetic_experiment.py", "test_marl.py", "test_grasp_algos.py", "test_pirl.py",
-    "test_runs.py",
+    "test_benchmark_suite.py", "test_runs.py",
     "test_eval.py", "test_prosthetic_grasp.py", "test_space_grasp.py", "test_gym.py", "test_needle.py", "test_brax_compat.py",
     "test_notebooks.py",
 )  # fmt: skip

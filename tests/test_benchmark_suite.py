@@ -1,0 +1,95 @@
+"""benchmarks/suite.py at a tiny size on CPU: every kind of row produces every field (no speed is checked)."""
+
+import importlib.util
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+SUITE = os.path.join(os.path.dirname(__file__), os.pardir, "benchmarks", "suite.py")
+TINY = ["--tasks", "space_grasp", "--num-envs", "2", "--first-iteration-envs", "2", "--brax-tasks", "space_grasp",
+        "--brax-envs", "4", "--smoke", "--scan-steps", "2", "--repeats", "1", "--iterations", "1"]  # fmt: skip
+
+
+def suite_module():
+    spec = importlib.util.spec_from_file_location("benchmark_suite", SUITE)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def run_suite(*arguments: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, SUITE, *arguments], capture_output=True, text=True, timeout=1800)
+
+
+@pytest.fixture(scope="module")
+def tiny_suite(tmp_path_factory):
+    directory = tmp_path_factory.mktemp("suite")
+    out = directory / "suite.json"
+    done = run_suite(*TINY, "--out", str(out), "--markdown", str(directory / "suite.md"), "--plots", str(directory / "plots"))
+    assert done.returncode == 0, done.stderr[-3000:]
+    with open(out) as f:
+        return directory, json.load(f)
+
+
+def test_every_row_kind_produces_its_fields(tiny_suite):
+    row_fields = suite_module().ROW_FIELDS
+    _, result = tiny_suite
+    assert set(result["environment"]) >= {"device", "platform", "versions", "date"}
+    rows = {(r["kind"], r["agent"]): r for r in result["rows"]}
+    assert set(rows) == {("bare", None), ("task", None), ("train", "ppo"), ("train", "sac"), ("train", "dqn"),
+                         ("train", "residual_ppo"), ("brax_ppo", "ppo")}  # fmt: skip
+    for (kind, agent), row in rows.items():
+        if (kind, agent) == ("train", "dqn"):
+            continue
+        assert row["status"] == "ok", row
+        for field in (*row_fields[kind], "peak_memory_bytes", "memory_source"):
+            assert field in row, (kind, agent, field)
+        assert row["env_steps_per_second"] > 0 and row["peak_memory_bytes"] > 0
+        assert row["memory_source"] == "host_rss"  # the CPU backend reports no device memory
+    for agent in ("ppo", "sac", "residual_ppo"):
+        train = rows[("train", agent)]
+        assert train["gradient_steps_per_second"] > 0 and train["first_iteration_s"] > 0
+        assert train["first_iteration_cached_s"] > 0  # the second start, with the first one's cache
+    assert rows[("brax_ppo", "ppo")]["brax_env_steps_per_second"] > 0
+
+
+def test_an_agent_that_cannot_run_the_task_is_recorded_with_the_reason(tiny_suite):
+    _, result = tiny_suite
+    (dqn,) = [r for r in result["rows"] if r["agent"] == "dqn"]
+    assert dqn["status"] == "not_applicable"
+    assert "discrete" in dqn["reason"]
+
+
+def test_markdown_and_plots(tiny_suite):
+    directory, _ = tiny_suite
+    text = (directory / "suite.md").read_text()
+    assert "### space_grasp" in text and "| envs | bare mjx.step | task step | task / bare |" in text
+    assert "ours / Brax" in text and "first iteration cold s" in text
+    assert (directory / "plots" / "scaling_space_grasp.png").stat().st_size > 0
+
+
+def test_rows_already_measured_are_kept_not_remeasured(tiny_suite, tmp_path):
+    directory, result = tiny_suite
+    out = tmp_path / "suite.json"
+    out.write_text(json.dumps(result))
+    done = run_suite(*TINY, "--out", str(out))
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert done.stdout.strip() == ""  # every planned row was there: nothing measured, nothing printed
+    assert json.loads(out.read_text())["rows"] == result["rows"]
+
+
+@pytest.mark.parametrize(
+    "arguments, message",
+    [
+        (["--tasks", "hand_blok"], "unknown task 'hand_blok'"),
+        (["--agents", "ppo,bc"], "'bc' is not among"),
+        (["--num-envs", "8k"], "--num-envs: comma-separated integers"),
+        (["--num-envs", "0"], "--num-envs: env counts must be >= 1"),
+    ],
+)
+def test_bad_arguments_are_refused_naming_the_flag(arguments, message):
+    done = run_suite(*arguments, "--out", "")
+    assert done.returncode == 2 and message in done.stderr
