@@ -21,24 +21,62 @@ def init_statistics(example_obs) -> RunningStatistics:
 
 
 def update_statistics(stats: RunningStatistics, batch, batch_ndim: int) -> RunningStatistics:
-    """Folds a batch (``batch_ndim`` leading axes of samples) into the statistics."""
+    """Folds a batch (``batch_ndim`` leading axes of samples) into the statistics.
+
+    A sample with a non-finite entry in any leaf is never absorbed: the batch is folded
+    without it (SPEC section 7). A batch that is all finite folds exactly as if nothing
+    were checked (the same floating-point operations)."""
 
     def flat(x):
         return x.reshape((-1, *x.shape[batch_ndim:]))
 
-    batch_count = jnp.asarray(flat(jax.tree.leaves(batch)[0]).shape[0], jnp.float32)
+    flat_batch = jax.tree.map(flat, batch)
+    per_sample = [jnp.all(jnp.isfinite(x).reshape(x.shape[0], -1), axis=1) for x in jax.tree.leaves(flat_batch)]
+    finite = jnp.all(jnp.stack(per_sample), axis=0)
+    every = _fold(stats, flat_batch)
+    only_finite = _fold_finite(stats, flat_batch, finite)
+    return jax.tree.map(lambda a, b: jnp.where(jnp.all(finite), a, b), every, only_finite)
+
+
+def _combine(stats: RunningStatistics, batch_count, batch_mean, batch_ssd) -> RunningStatistics:
+    """Chan et al.'s merge of the statistics with a batch's count, mean and squared deviations."""
     total = stats.count + batch_count
-    batch_mean = jax.tree.map(lambda x: jnp.mean(flat(x), axis=0), batch)
-    batch_ssd = jax.tree.map(lambda x, m: jnp.sum(jnp.square(flat(x) - m), axis=0), batch, batch_mean)
     delta = jax.tree.map(lambda bm, m: bm - m, batch_mean, stats.mean)
-    mean = jax.tree.map(lambda m, d: m + d * batch_count / total, stats.mean, delta)
+    mean = jax.tree.map(lambda m, d: m + d * batch_count / jnp.maximum(total, 1.0), stats.mean, delta)
     ssd = jax.tree.map(
-        lambda s, bs, d: s + bs + jnp.square(d) * stats.count * batch_count / total,
+        lambda s, bs, d: s + bs + jnp.square(d) * stats.count * batch_count / jnp.maximum(total, 1.0),
         stats.sum_squared_deviations,
         batch_ssd,
         delta,
     )
     return RunningStatistics(total, mean, ssd)
+
+
+def _fold(stats: RunningStatistics, flat_batch) -> RunningStatistics:
+    batch_count = jnp.asarray(jax.tree.leaves(flat_batch)[0].shape[0], jnp.float32)
+    batch_mean = jax.tree.map(lambda x: jnp.mean(x, axis=0), flat_batch)
+    batch_ssd = jax.tree.map(lambda x, m: jnp.sum(jnp.square(x - m), axis=0), flat_batch, batch_mean)
+    return _combine(stats, batch_count, batch_mean, batch_ssd)
+
+
+def _fold_finite(stats: RunningStatistics, flat_batch, finite: jax.Array) -> RunningStatistics:
+    """``_fold`` of the samples where ``finite`` holds (a batch with none leaves the statistics as they are)."""
+    weight = finite.astype(jnp.float32)
+    batch_count = jnp.sum(weight)
+
+    def weighted(x):
+        return jnp.where(finite.reshape(-1, *([1] * (x.ndim - 1))), x, 0.0), weight.reshape(-1, *([1] * (x.ndim - 1)))
+
+    def mean(x):
+        x, w = weighted(x)
+        return jnp.sum(x * w, axis=0) / jnp.maximum(batch_count, 1.0)
+
+    def ssd(x, m):
+        x, w = weighted(x)
+        return jnp.sum(w * jnp.square(x - m), axis=0)
+
+    batch_mean = jax.tree.map(mean, flat_batch)
+    return _combine(stats, batch_count, batch_mean, jax.tree.map(ssd, flat_batch, batch_mean))
 
 
 def normalize(stats: RunningStatistics, obs, clip: float = 10.0, min_std: float = 1e-3):
