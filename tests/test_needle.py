@@ -22,6 +22,7 @@ from mujoco import mjx
 from mjx_dex import tasks, wrappers
 from mjx_dex.config import ConfigError
 from mjx_dex.tasks import needle as nd
+from kinematics_checks import assert_jacobian_is_mujocos
 
 NUM_STEPS = 150
 EXPERT_ENVS = (0, 1, 2)
@@ -114,16 +115,7 @@ def test_the_rcm_stays_fixed_while_the_arm_moves(task, run):
 
 
 def test_the_jacobian_is_mujocos(task):
-    model, data = task.mj_model, mujoco.MjData(task.mj_model)
-    low, high = model.jnt_range[:6].T
-    jac = jax.jit(lambda qpos: task.ee_jacobian(mjx.kinematics(task.mjx_model, mjx.make_data(task.mjx_model).replace(qpos=qpos)), 0))
-    for q in np.random.default_rng(1).uniform(low, high, size=(3, 6)):
-        data.qpos[:] = model.qpos0
-        data.qpos[:6] = q
-        mujoco.mj_forward(model, data)
-        jacp, jacr = np.zeros((3, model.nv)), np.zeros((3, model.nv))
-        mujoco.mj_jacSite(model, data, jacp, jacr, model.site("psm1_ee").id)
-        np.testing.assert_allclose(jac(jnp.asarray(data.qpos, jnp.float32)), np.vstack([jacp, jacr])[:, :6], atol=2e-5)
+    assert_jacobian_is_mujocos(task, lambda data: task.ee_jacobian(data, 0), "psm1_ee", 6, seed=1)
 
 
 # -- grasp, lift, success, drop, failure --------------------------------------------

@@ -28,6 +28,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from mjx_dex import agents, demos, tasks
+from mjx_dex.agents.updates import all_finite
 from mjx_dex.wrappers import residual_action
 from toy_tasks import DiscretePointReach, PointReach
 
@@ -47,10 +48,6 @@ def task_program(name: str):
         return state, jax.vmap(task.step, in_axes=(None, 0))(state, actions)
 
     return task, reset_and_step
-
-
-def all_finite(tree) -> bool:
-    return all(bool(np.all(np.isfinite(np.asarray(leaf)))) for leaf in jax.tree.leaves(tree))
 
 
 @pytest.mark.parametrize("name", tasks.list_tasks())

@@ -32,6 +32,7 @@ from mjx_dex.tasks.space_grasp import (
 
 NUM_STEPS = 70
 EXPERT_ENVS = tuple(range(16))
+from kinematics_checks import assert_jacobian_is_mujocos
 PERTURBED_ENVS = tuple(range(16, 32))
 STILL_ENV, DRIFT_ENV, REACH_ENV, FAR_ENV, LOST_ENV = 32, 33, 34, 35, 36
 NUM_ENVS = 37
@@ -150,16 +151,7 @@ def test_the_model_has_the_documented_numbers(task):
 
 def test_the_jacobian_is_mujocos(task):
     """The controller's analytic site Jacobian equals mj_jacSite at random arm postures."""
-    model, data = task.mj_model, mujoco.MjData(task.mj_model)
-    low, high = model.jnt_range[:7].T
-    kinematics = jax.jit(lambda qpos: task.ee_jacobian(mjx.kinematics(task.mjx_model, mjx.make_data(task.mjx_model).replace(qpos=qpos))))
-    for q in np.random.default_rng(0).uniform(low, high, size=(3, 7)):
-        data.qpos[:] = model.qpos0
-        data.qpos[:7] = q
-        mujoco.mj_forward(model, data)
-        jacp, jacr = np.zeros((3, model.nv)), np.zeros((3, model.nv))
-        mujoco.mj_jacSite(model, data, jacp, jacr, model.site("grasp_site").id)
-        np.testing.assert_allclose(kinematics(jnp.asarray(data.qpos, jnp.float32)), np.vstack([jacp, jacr])[:, :7], atol=2e-5)
+    assert_jacobian_is_mujocos(task, task.ee_jacobian, "grasp_site", 7, seed=0)
 
 
 def test_the_unrolled_solve_matches_numpy():
