@@ -27,6 +27,7 @@ import dataclasses
 import datetime
 import json
 import os
+import shutil
 import sys
 import time
 
@@ -203,15 +204,21 @@ def open_experiment_dir(config, resume: str | None) -> str:
 
 def train_unless_complete(config, run_dir: str, stop_after_s: float) -> None:
     """Trains ``config`` in ``run_dir``, resuming its checkpoint if it has one; a finished run is
-    left as it is. ``stop_after_s`` > 0 overrides the run's own time limit."""
+    left as it is, and an unfinished one without checkpoints (copied back from another machine
+    without them) is trained again from the start. ``stop_after_s`` > 0 overrides the run's own
+    time limit."""
     if os.path.isdir(run_dir) and is_complete(run_dir, config):
         return
     if stop_after_s > 0:
         config = dataclasses.replace(config, run=dataclasses.replace(config.run, stop_after_s=stop_after_s))
     if os.path.isdir(os.path.join(run_dir, "checkpoints")):
         run(config, resume=run_dir)
-    else:
-        run(config, run_dir=run_dir)
+        return
+    if os.path.isdir(run_dir):
+        print(f"warning: {run_dir} holds neither a checkpoint nor its final evaluation (copied back unfinished); "
+              "training it again from the start", file=sys.stderr)  # fmt: skip
+        shutil.rmtree(run_dir)
+    run(config, run_dir=run_dir)
 
 
 def train_runs(runs, stop_after_s: float, start: float, each_needs_the_last: bool = False) -> None:

@@ -2,6 +2,7 @@
 
 import csv
 import dataclasses
+import shutil
 
 import numpy as np
 import pytest
@@ -98,3 +99,23 @@ def test_resume_of_the_finished_experiment_trains_nothing(experiment_dir):
     before = [p.stat().st_mtime_ns for p in paths]
     assert main(["grasp_algos", "--smoke", "--resume", str(experiment_dir), "--run.progress", "false"]) == 0
     assert [p.stat().st_mtime_ns for p in paths] == before
+
+
+def test_an_unfinished_run_copied_back_without_checkpoints_trains_again(experiment_dir, tmp_path):
+    config = configs.smoke(configs.grasp_algos())
+    copy = tmp_path / "experiment"
+    shutil.copytree(experiment_dir, copy)
+    agent, factor, experiment = config.runs()[-1]
+    unfinished = copy / agent / run_name(factor)
+    shutil.rmtree(unfinished / "checkpoints")
+    with open(unfinished / "eval.csv") as f:
+        rows = list(csv.DictReader(f))
+    last = max(int(r["iteration"]) for r in rows)
+    with open(unfinished / "eval.csv", "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(r for r in rows if int(r["iteration"]) < last)
+    assert final_rows(unfinished, experiment) is None
+    assert main(["grasp_algos", "--smoke", "--resume", str(copy), "--run.progress", "false"]) == 0
+    retrained = final_rows(unfinished, experiment)
+    assert retrained == final_rows(experiment_dir / agent / run_name(factor), experiment)
