@@ -144,7 +144,7 @@ def evaluate_run(experiment: Experiment, run_dir: str, eval_sets, rollouts: int)
     trainer = runner.trainer_for(experiment)
     keys = runner.seed_keys(experiment)
     checkpointer = Checkpointer(os.path.join(run_dir, "checkpoints"))
-    state = checkpointer.restore_state(jax.eval_shape(trainer.init, keys))
+    state = checkpointer.restore_state(trainer.abstract_state(keys))
     checkpointer.close()
     agent, episode_length = trainer.agent, experiment.task.episode_length
     jax.clear_caches()  # lower the evaluation program from cleared caches (runner's docstring)

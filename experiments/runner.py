@@ -22,6 +22,7 @@ misses the persistent compilation cache. From cleared caches it lowers to the sa
 module in any process (tests, notebooks, a resumed run), and the cache serves it.
 """
 
+import concurrent.futures
 import csv
 import dataclasses
 import datetime
@@ -132,6 +133,54 @@ class Trainer:
         self.agent = build_agent(config)
         parallel = DataParallel(self.agent, make_mesh(config.run.num_devices))
         self.init, self.iteration, self.evaluate = parallel.init, parallel.iteration, parallel.evaluate
+        self.abstract_state = parallel.abstract_state
+        self._jitted = (parallel.iteration, parallel.evaluate)
+        self._compiled_types = None
+
+    def start(self, keys, evaluation_keys, restore=None):
+        """The state a run starts from, ``init(keys)`` or ``restore(init(keys))`` (a checkpoint),
+        with ``iteration`` and ``evaluate`` compiled for it.
+
+        The first call traces and lowers the programs one after another, in one order (init,
+        evaluate, iteration), so their modules and persistent-cache keys are those of any
+        other process, and XLA compiles them at once (it releases the GIL; the quickstart's
+        first iteration comes about a third sooner on the 2-core CPU). A fresh run lowers the
+        iteration and the evaluation for the abstract state ``init`` will return, so all
+        three overlap; a resumed one compiles them for the restored state. The compiled
+        executables then replace the jitted functions while states keep the types they were
+        compiled for; a state of other types (weak types, say: a checkpoint does not store
+        them) goes back to the jitted functions, which compile for it."""
+        if self._compiled_types is None:
+            state = self._compile(keys, evaluation_keys, restore)
+        else:
+            state = self.init(keys)
+            state = restore(state) if restore else state
+        if _types(state) != self._compiled_types:
+            self.iteration, self.evaluate = self._jitted
+        return state
+
+    def _compile(self, keys, evaluation_keys, restore):
+        with concurrent.futures.ThreadPoolExecutor(3) as pool:
+            if restore:
+                state = restore(self.init(keys))
+                like, init = state, None
+            else:
+                init = pool.submit(self.init.lower(keys).compile)
+                like = self.abstract_state(keys)
+            evaluate = pool.submit(self.evaluate.lower(like, evaluation_keys).compile)
+            iteration = pool.submit(self.iteration.lower(like).compile)
+            if init is not None:
+                self.init = init.result()
+                state = self.init(keys)
+            compiled_evaluate, compiled_iteration = evaluate.result(), iteration.result()
+        self._compiled_types = _types(like)
+        if _types(compiled_iteration.out_info[0]) == self._compiled_types:
+            self.evaluate, self.iteration = compiled_evaluate, compiled_iteration
+        return state
+
+
+def _types(tree) -> list[tuple]:
+    return [(leaf.shape, leaf.dtype, getattr(leaf, "weak_type", False)) for leaf in jax.tree.leaves(tree)]
 
 
 def program_key(config) -> tuple:
@@ -270,9 +319,8 @@ def run(config, resume: str | None = None, run_dir: str | None = None) -> str:
 
     start = time.perf_counter()
     trainer = trainer_for(config)
-    train_state = trainer.init(seed_keys(config))
+    train_state = trainer.start(seed_keys(config), eval_keys(config, 0), checkpointer.restore_state if resume else None)
     if resume:
-        train_state = checkpointer.restore_state(train_state)
         for path in checkpointer.set_aside_unreadable():
             print(f"warning: resuming from iteration {checkpointer.restored_step}; the unreadable checkpoint is now {path}",
                   file=sys.stderr)  # fmt: skip

@@ -67,3 +67,13 @@ class DataParallel:
         self.init = jax.jit(lambda keys: constrain(jax.vmap(agent.init)(keys)))
         self.iteration = jax.jit(iteration)
         self.evaluate = jax.jit(jax.vmap(agent.evaluate))
+        self._agent = agent
+
+    def abstract_state(self, keys) -> object:
+        """Shapes, dtypes and shardings of ``init(keys)``, without compiling or running it."""
+        abstract = self.init.eval_shape(keys)
+        shardings = state_shardings(abstract, self._agent.per_env(abstract), self.mesh, env_axis=1)
+        return jax.tree.map(
+            lambda leaf, sharding: jax.ShapeDtypeStruct(leaf.shape, leaf.dtype, weak_type=leaf.weak_type, sharding=sharding),
+            abstract, shardings,
+        )  # fmt: skip

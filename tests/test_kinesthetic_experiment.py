@@ -41,7 +41,7 @@ def test_every_mode_is_evaluated_on_every_set_with_objects_in_turn(experiment_di
 def test_only_the_pca_mode_carries_a_fitted_encoder_and_parameters_are_finite(experiment_dir):
     for experiment in configs.smoke(configs.kinesthetic()).runs():
         mode = experiment.name.rsplit("/", 1)[-1]
-        like = jax.eval_shape(runner.trainer_for(experiment).init, runner.seed_keys(experiment))
+        like = runner.trainer_for(experiment).abstract_state(runner.seed_keys(experiment))
         state = Checkpointer(str(experiment_dir / mode / "checkpoints")).restore_state(like)
         assert ("obs_encoder" in state.params) == (mode == "proprio_kin_pca")
         if mode == "proprio_kin_pca":

@@ -39,7 +39,7 @@ def test_each_agent_logs_its_heads_dynamics_and_curiosity(comparison_dir, task):
 def test_trained_parameters_are_finite(comparison_dir):
     for experiment in configs.smoke(configs.marl_vs_single()).runs():
         run_dir = comparison_dir / experiment.task_name / experiment.name.rsplit("/", 1)[-1]
-        like = jax.eval_shape(runner.trainer_for(experiment).init, runner.seed_keys(experiment))
+        like = runner.trainer_for(experiment).abstract_state(runner.seed_keys(experiment))
         state = Checkpointer(str(run_dir / "checkpoints")).restore_state(like)
         leaves = jax.tree.leaves((state.params, state.curiosity))
         assert leaves and all(np.all(np.isfinite(leaf)) for leaf in leaves)

@@ -222,7 +222,7 @@ def killing(function):
 
 if point == "checkpoint":  # orbax has started writing the step (temporary directory), not yet committed it
     ocp.CheckpointManager.wait_until_finished = killing(ocp.CheckpointManager.wait_until_finished)
-elif point == "evaluation":
+elif point == "evaluation":  # eval_keys' first call gives the shapes the evaluation compiles for
     runner.eval_keys = killing(runner.eval_keys)
 elif point == "report":
     report.write_report = killing(report.write_report)
@@ -236,7 +236,7 @@ def three_iterations(runs):
     return runner.run(smoke_config(tmp_path_runs, 3))
 
 
-@pytest.mark.parametrize("point, nth", [("checkpoint", 2), ("evaluation", 3), ("report", 1)])
+@pytest.mark.parametrize("point, nth", [("checkpoint", 2), ("evaluation", 4), ("report", 1)])
 def test_a_run_killed_at_any_point_resumes_to_the_uninterrupted_result(runs, three_iterations, tmp_path, point, nth):
     tmp_path_runs = runs[0]
     killed = subprocess.run([sys.executable, "-c", KILL_SCRIPT, point, str(nth), str(tmp_path)], cwd=REPO,
