@@ -144,9 +144,9 @@ class Trainer:
         The first call traces and lowers the programs one after another, in one order (init,
         evaluate, iteration), so their modules and persistent-cache keys are those of any
         other process, and XLA compiles them at once (it releases the GIL; the quickstart's
-        first iteration comes about 14% sooner on the 2-core CPU, benchmarks/runner_start.py). A fresh run lowers the
-        iteration and the evaluation for the abstract state ``init`` will return, so all
-        three overlap; a resumed one compiles them for the restored state. The compiled
+        first iteration comes about 14% sooner on the 2-core CPU: benchmarks/runner_start.py).
+        A fresh run lowers the iteration and the evaluation for the abstract state ``init``
+        will return, so all three overlap; a resumed one compiles them for the restored state. The compiled
         executables then replace the jitted functions while states keep the types they were
         compiled for; a state of other types (weak types, say: a checkpoint does not store
         them) goes back to the jitted functions, which compile for it."""
