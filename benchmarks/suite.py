@@ -92,7 +92,7 @@ def residual_base_dir(task, task_name: str, smoke: bool) -> str:
     config = agents.config_class("ppo")()
     config = config.smoke() if smoke else config
     base = agents.make("ppo", config, task, task.config.episode_length)
-    seed_policies = jax.vmap(lambda key: base.policy(base.init(key)))(jax.random.split(jax.random.PRNGKey(0), 1))
+    seed_policies = jax.jit(jax.vmap(lambda key: base.policy(base.init(key))))(jax.random.split(jax.random.PRNGKey(0), 1))
     run_dir = tempfile.mkdtemp(prefix="suite_base_")
     config_dict = {"agent_name": "ppo", "agent": to_dict(config), "task_name": task_name, "task": to_dict(task.config)}
     policy.save(run_dir, config_dict, seed_policies)

@@ -32,8 +32,9 @@ class RunConfig:
     num_devices: int = 0
     """Devices the environments are split over (``--devices``); 0: all of them."""
     filmstrip: bool = True
-    """At the end, film one evaluation episode of the best seed into ``filmstrip.png`` (in the report;
-    skipped with a warning where no OpenGL backend renders, ``mjx_dex.render``)."""
+    """At the end, draw the final evaluation's first episode of the best seed into ``filmstrip.png`` (in the
+    report; the evaluation records it, so nothing more is compiled; skipped with a warning where no OpenGL
+    backend renders, ``mjx_dex.render``)."""
 
     def __post_init__(self):
         check(self.num_seeds >= 1, "num_seeds", f"must be >= 1, got {self.num_seeds}")

@@ -194,9 +194,10 @@ def record_episodes(out: str, task, eval_env, agent, policy, metrics: dict, key:
     order = np.argsort(returns)
     chosen = {"best": int(order[-1]), "median": int(order[len(order) // 2])}
     reset_keys = jax.random.split(key, num_envs)
+    recorded = render.episodes(eval_env, lambda obs: agent.act(policy.params, obs), reset_keys[np.array(list(chosen.values()))],
+                               task.config.episode_length)  # fmt: skip
     written = []
-    for label, index in chosen.items():
-        states = render.episode(eval_env, lambda obs: agent.act(policy.params, obs), reset_keys[index], task.config.episode_length)
+    for label, states in zip(chosen, recorded):
         frames = render.frames(task, states)
         stem = os.path.join(out, f"episode_{label}")
         written.append(render.write_video(stem + ".mp4", frames, fps=render.control_fps(task)))

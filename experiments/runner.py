@@ -38,6 +38,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from mjx_dex import agents, policy, tasks
+from mjx_dex.agents import acting
 from mjx_dex.checkpoint import Checkpointer, check_compatible
 from mjx_dex.config import from_dict, to_dict
 from mjx_dex.sharding import DataParallel, make_mesh
@@ -341,12 +342,18 @@ def run(config, resume: str | None = None, run_dir: str | None = None) -> str:
             writer.add_scalar(k, v, iteration * config.agent.env_steps_per_iteration)
         return means
 
+    total = config.agent.num_iterations
+    final_evaluation = {}
+
     def evaluate(iteration: int) -> dict:
-        return log("eval.csv", iteration, trainer.evaluate(train_state, eval_keys(config, iteration)))
+        metrics = dict(trainer.evaluate(train_state, eval_keys(config, iteration)))
+        if iteration == total:
+            final_evaluation.update(metrics)
+        metrics.pop(acting.EPISODE_KEY, None)
+        return log("eval.csv", iteration, metrics)
 
     if first_iteration == 0:
         evaluate(0)
-    total = config.agent.num_iterations
     bar = tqdm(total=total, initial=first_iteration, disable=not config.run.progress, unit="it", dynamic_ncols=True)
     last_time, timing, postfix, faults = None, {}, {}, {}
     for iteration in range(first_iteration + 1, total + 1):
@@ -383,7 +390,9 @@ def run(config, resume: str | None = None, run_dir: str | None = None) -> str:
         seed_policies = jax.vmap(trainer.agent.policy)(train_state)
         policy.save(run_dir, config_dict, seed_policies)
         if config.run.filmstrip:
-            film_best_seed(run_dir, config, trainer.agent, seed_policies)
+            if not final_evaluation:  # resumed after its last iteration: the same final evaluation again, unlogged
+                final_evaluation.update(trainer.evaluate(train_state, eval_keys(config, total)))
+            film_best_seed(run_dir, config, jax.device_get(final_evaluation))
     timing_path = os.path.join(run_dir, "timing.json")
     earlier = {}
     if resume and os.path.exists(timing_path):
@@ -397,19 +406,22 @@ def run(config, resume: str | None = None, run_dir: str | None = None) -> str:
     return run_dir
 
 
-def film_best_seed(run_dir: str, config, agent, seed_policies) -> str | None:
-    """``filmstrip.png``: the final evaluation's first episode of the seed with the highest
-    final return, replayed deterministically; None (with a warning) where nothing renders."""
+def film_best_seed(run_dir: str, config, final_evaluation: dict) -> str | None:
+    """``filmstrip.png``: the first episode of the final evaluation (``acting.evaluate_policy``'s
+    ``EPISODE_KEY``, up to the step it ended) of the seed with the highest final return;
+    None (with a warning) where the agent records no episode or nothing renders."""
     from mjx_dex import render
 
-    rows = final_rows(run_dir, config) or []
-    returns = [float(r.get("eval/episode/return", "nan")) for r in rows]
-    best = int(np.nanargmax(returns)) if returns and not np.all(np.isnan(returns)) else 0
-    params = jax.tree.map(lambda x: x[best], seed_policies)
-    key = jax.random.split(eval_keys(config, config.agent.num_iterations)[best], config.agent.num_eval_envs)[0]
+    if acting.EPISODE_KEY not in final_evaluation:
+        print("warning: no filmstrip (the agent's evaluation records no episode)", file=sys.stderr)
+        return None
+    returns = np.asarray(final_evaluation["eval/episode/return"])
+    best = int(np.nanargmax(returns)) if not np.all(np.isnan(returns)) else 0
+    episode = {name: np.asarray(values[best]) for name, values in final_evaluation[acting.EPISODE_KEY].items()}
+    done = episode.pop("done")
+    length = int(np.argmax(done > 0)) + 1 if np.any(done > 0) else len(done)
     try:
-        states = render.episode(agent.eval_env, lambda obs: agent.act(params, obs), key, config.task.episode_length)
-        frames = render.frames(tasks.make(config.task_name, config.task), states)
+        frames = render.frames(tasks.make(config.task_name, config.task), {k: v[:length] for k, v in episode.items()})
     except render.RenderError as error:
         print(f"warning: no filmstrip ({error})", file=sys.stderr)
         return None

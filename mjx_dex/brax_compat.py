@@ -15,10 +15,19 @@ from mjx_dex import wrappers
 from mjx_dex.agents.acting import wrapper_kwargs
 
 
+BRAX_PMAP_AXIS = "i"
+"""The axis name of every Brax trainer's ``pmap`` (``_PMAP_AXIS_NAME``)."""
+
+
 def replicate_on_devices(tree, devices):
-    """``jax.device_put_replicated(tree, devices)``: each leaf stacked once per device, sharded over them."""
-    mesh = jax.sharding.Mesh(np.array(devices), ("devices",))
-    sharding = jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("devices"))
+    """``jax.device_put_replicated(tree, devices)``: each leaf stacked once per device, sharded over them.
+
+    The mesh axis is named like Brax's ``pmap`` axis, so the state Brax replicates has the
+    sharding its ``pmap``-ed training epoch returns (jax 0.10 runs ``pmap`` as a jit
+    over a mesh of that axis name): the second epoch finds the first one's compilation
+    instead of compiling the epoch again for the other sharding."""
+    mesh = jax.sharding.Mesh(np.array(devices), (BRAX_PMAP_AXIS,))
+    sharding = jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec(BRAX_PMAP_AXIS))
     return jax.tree.map(lambda x: jax.device_put(jnp.stack([x] * len(devices)), sharding), tree)
 
 

@@ -19,6 +19,7 @@ import platform
 import subprocess
 import sys
 import warnings
+from collections.abc import Mapping
 
 import jax
 import jax.numpy as jnp
@@ -26,7 +27,7 @@ import mujoco
 import numpy as np
 from PIL import Image
 
-__all__ = ["RenderError", "gl_backend", "rollout", "episode", "select_env", "frames", "control_fps", "write_video", "filmstrip"]
+__all__ = ["RenderError", "gl_backend", "rollout", "episodes", "select_env", "frames", "control_fps", "write_video", "filmstrip"]
 
 
 class RenderError(RuntimeError):
@@ -102,26 +103,31 @@ def rollout(task, policy_fn, key: jax.Array, num_steps: int):
     return jax.tree.map(lambda a, b: jnp.concatenate([a[None], b]), first, rest)
 
 
-def episode(eval_env, act, reset_key: jax.Array, episode_length: int):
-    """The pipeline states (time-major, from the reset up to the episode's end) of one episode
-    from ``reset_key`` of a batched, non-resetting env (``acting.make_envs``' evaluation env)
-    under ``act(obs) -> action``; a new program per call (for a few recordings, not loops)."""
+def episodes(eval_env, act, reset_keys: jax.Array, episode_length: int) -> list:
+    """The pipeline states (time-major, from the reset up to each episode's end) of one episode
+    per key of ``reset_keys`` of a batched, non-resetting env (``acting.make_envs``' evaluation env)
+    under ``act(obs) -> action``, all in one batch: one program per call (for a few recordings,
+    not loops)."""
 
     @jax.jit
-    def run(key):
-        state = eval_env.reset(key[None])
+    def run(keys):
+        state = eval_env.reset(keys)
 
         def step(state, _):
             next_state = eval_env.step(state, act(state.obs))
             return next_state, (next_state.pipeline_state, next_state.done)
 
         _, (trajectory, done) = jax.lax.scan(step, state, None, length=episode_length)
-        states = jax.tree.map(lambda first, rest: jnp.concatenate([first[None], rest])[:, 0], state.pipeline_state, trajectory)
-        return states, done[:, 0]
+        states = jax.tree.map(lambda first, rest: jnp.concatenate([first[None], rest]), state.pipeline_state, trajectory)
+        return states, done
 
-    states, done = jax.device_get(run(reset_key))
-    length = int(np.argmax(done > 0)) + 2 if np.any(done > 0) else episode_length + 1
-    return jax.tree.map(lambda x: x[:length], states)
+    states, done = jax.device_get(run(reset_keys))
+    recorded = []
+    for index in range(len(reset_keys)):
+        ended = done[:, index] > 0
+        length = int(np.argmax(ended)) + 2 if np.any(ended) else episode_length + 1
+        recorded.append(jax.tree.map(lambda x: x[:length, index], states))
+    return recorded
 
 
 def select_env(states, index: int, axis: int = 1):
@@ -190,14 +196,16 @@ def _draw(gl_module, mj_model: mujoco.MjModel, fields: dict, view: mujoco.MjvCam
 
 def frames(task, states, camera=None, width: int = 320, height: int = 240) -> np.ndarray:
     """RGB frames (T, height, width, 3) uint8 of one env: ``states`` is a State or ``mjx.Data`` stacked over
-    time (e.g. from ``rollout``), or a single one (T = 1); ``select_env`` picks one env of a batch.
+    time (e.g. from ``rollout``), or a single one (T = 1), or a dict of those fields (an evaluation's
+    ``acting.EPISODE_KEY``); ``select_env`` picks one env of a batch.
     ``camera``: None (the task's default view), a camera name of the model, or a ``mujoco.MjvCamera``."""
     data = getattr(states, "pipeline_state", states)
-    if np.ndim(data.qpos) == 1:
-        data = jax.tree.map(lambda x: x[None], data)
-    if np.ndim(data.qpos) != 2:
-        raise ValueError(f"frames renders one env; got qpos of shape {np.shape(data.qpos)}: pick an env with select_env(states, i)")
-    fields = {name: np.asarray(getattr(data, name)) for name in ("qpos", "qvel", "mocap_pos", "mocap_quat")}
+    fields = {name: np.asarray(data[name] if isinstance(data, Mapping) else getattr(data, name))
+              for name in ("qpos", "qvel", "mocap_pos", "mocap_quat")}  # fmt: skip
+    if fields["qpos"].ndim == 1:
+        fields = {name: values[None] for name, values in fields.items()}
+    if fields["qpos"].ndim != 2:
+        raise ValueError(f"frames renders one env; got qpos of shape {fields['qpos'].shape}: pick an env with select_env(states, i)")
     mj_model = copy.copy(task.mj_model)  # the task's own model keeps its offscreen buffer size
     mj_model.vis.global_.offwidth = max(width, mj_model.vis.global_.offwidth)
     mj_model.vis.global_.offheight = max(height, mj_model.vis.global_.offheight)

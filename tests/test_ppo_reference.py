@@ -18,6 +18,7 @@ import jax
 import numpy as np
 import pytest
 
+from mjx_dex.agents import acting
 from mjx_dex.agents.ppo import PPO, PPOConfig, train
 from toy_tasks import PointReach
 
@@ -35,7 +36,8 @@ def _leaves(tree) -> dict:
 def run(config_kwargs: dict):
     config = PPOConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in config_kwargs.items()})
     final, metrics = jax.jit(lambda key: train(config, PointReach(), key, EPISODE_LENGTH))(jax.random.PRNGKey(7))
-    evaluation = jax.jit(PPO(config, PointReach(), EPISODE_LENGTH).evaluate)(final, jax.random.PRNGKey(11))
+    evaluation = dict(jax.jit(PPO(config, PointReach(), EPISODE_LENGTH).evaluate)(final, jax.random.PRNGKey(11)))
+    evaluation.pop(acting.EPISODE_KEY)  # the recorded episode came after the reference (tests/test_acting.py)
     result = {"metrics": metrics, "evaluation": evaluation, "params": _leaves(final.params)}
     if final.curiosity is not None:
         result["dynamics_params"] = _leaves(final.curiosity.params)

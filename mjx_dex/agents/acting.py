@@ -6,7 +6,8 @@
 - ``rollout``: ``length`` steps of a batched training env under ``lax.scan``, acting
   with ``policy_step(obs, key) -> (action, extras)``; a ``Transition`` per step.
 - ``evaluate_policy`` / ``final_episode_metrics``: deterministic-policy episodes and
-  each metric at the step its episode ended.
+  each metric at the step its episode ended (the evaluation also records its first
+  environment's episode, ``EPISODE_KEY``).
 - ``episode_end_means``: a rollout's metrics averaged over its episode ends;
   ``rollout_metrics``: those plus the episode and divergence counts every agent logs.
 - ``discrete_action_table``: the continuous controls of a task's discrete actions.
@@ -94,31 +95,51 @@ def rollout(env: Env, policy_step: PolicyStep, env_state: State, rng: jax.Array,
     return env_state, transitions
 
 
-def final_episode_metrics(env: Env, policy, state: State, episode_length: int, key: jax.Array | None = None) -> dict:
-    """Runs ``policy(obs) -> action`` from ``state`` for ``episode_length`` steps of a
-    non-resetting ``env``; returns each metric at the step its episode ended. With
-    ``key``, the policy is stochastic, ``policy(obs, step_key)``, with a key per step."""
+EPISODE_KEY = "episode"
+"""The entry of ``evaluate_policy``'s result holding its first environment's episode."""
+
+EPISODE_FIELDS = ("qpos", "qvel", "mocap_pos", "mocap_quat")
+"""The pipeline-state (``mjx.Data``) fields recorded of that episode: what ``mjx_dex.render.frames`` draws."""
+
+
+def _first_env(state: State) -> dict:
+    fields = {name: getattr(state.pipeline_state, name)[0] for name in EPISODE_FIELDS if hasattr(state.pipeline_state, name)}
+    return {**fields, "done": state.done[0]}
+
+
+def _run_episodes(env: Env, policy, state: State, episode_length: int, key: jax.Array | None, record: bool):
+    """``final_episode_metrics``, and with ``record`` the first environment's ``_first_env`` after each step."""
 
     def step(carry, step_key):
         state, ended, final_metrics = carry
         state = env.step(state, policy(state.obs) if key is None else policy(state.obs, step_key))
         newly_ended = (state.done > 0) & ~ended
         final_metrics = jax.tree.map(lambda new, old: jnp.where(newly_ended, new, old), state.metrics, final_metrics)
-        return (state, ended | newly_ended, final_metrics), None
+        return (state, ended | newly_ended, final_metrics), (_first_env(state) if record else None)
 
     initial = (state, jnp.zeros(state.done.shape, bool), state.metrics)
     step_keys = None if key is None else jax.random.split(key, episode_length)
-    (_, _, final_metrics), _ = jax.lax.scan(step, initial, step_keys, length=episode_length)
-    return final_metrics
+    (_, _, final_metrics), steps = jax.lax.scan(step, initial, step_keys, length=episode_length)
+    return final_metrics, steps
+
+
+def final_episode_metrics(env: Env, policy, state: State, episode_length: int, key: jax.Array | None = None) -> dict:
+    """Runs ``policy(obs) -> action`` from ``state`` for ``episode_length`` steps of a
+    non-resetting ``env``; returns each metric at the step its episode ended. With
+    ``key``, the policy is stochastic, ``policy(obs, step_key)``, with a key per step."""
+    return _run_episodes(env, policy, state, episode_length, key, record=False)[0]
 
 
 def evaluate_policy(eval_env: Env, policy, num_envs: int, key: jax.Array, episode_length: int) -> dict:
     """Deterministic ``policy(obs) -> action`` for one episode on ``num_envs`` fresh
     environments of ``eval_env``; the mean over environments of each metric at the step
-    its episode ended, as ``eval/NAME`` (``eval/episode/return`` is the undiscounted return)."""
+    its episode ended, as ``eval/NAME`` (``eval/episode/return`` is the undiscounted return),
+    and under ``EPISODE_KEY`` the first environment's episode: its ``EPISODE_FIELDS`` and
+    ``done`` from the reset on, ``episode_length + 1`` entries (the runner films it)."""
     state = eval_env.reset(jax.random.split(key, num_envs))
-    final_metrics = final_episode_metrics(eval_env, policy, state, episode_length)
-    return {f"eval/{k}": jnp.mean(v) for k, v in final_metrics.items()}
+    final_metrics, steps = _run_episodes(eval_env, policy, state, episode_length, None, record=True)
+    episode = jax.tree.map(lambda first, rest: jnp.concatenate([first[None], rest]), _first_env(state), steps)
+    return {**{f"eval/{k}": jnp.mean(v) for k, v in final_metrics.items()}, EPISODE_KEY: episode}
 
 
 def episode_end_means(metrics: dict, episode_end: jax.Array) -> dict:

@@ -11,7 +11,9 @@ never looks inside the state, except through ``per_env``:
   it and ``metrics["episode_end/NAME"]`` are the task metrics averaged over those
   episode ends (``acting.episode_end_means``), which the progress bar shows;
 - ``evaluate(state, key) -> metrics``: deterministic-policy episodes on fresh
-  environments, ``{"eval/NAME": scalar}`` (``acting.evaluate_policy``);
+  environments, ``{"eval/NAME": scalar}`` and the first environment's episode under
+  ``acting.EPISODE_KEY`` (``acting.evaluate_policy``; the runner logs the scalars and
+  films the final evaluation's episode, so a filmstrip compiles nothing);
 - ``policy(state) -> params`` and ``act(params, obs) -> action``: the
   deterministic policy alone (what an evaluation on another task needs);
 - ``per_env(state) -> tree of bool``: which leaves carry the environment axis as
