@@ -73,9 +73,9 @@ def quickstart() -> Experiment:
     19k environment steps: far too few to learn reorientation itself (that takes
     millions), so the posture term of tams2018inhand eq. (2) is weighted up (hand_weight 1.0
     instead of 0.05): the policy learns to hold the block in a precision grasp, which
-    the evaluation's ``episode/return/hand`` shows within the budget (on CPU, 2026-12-16:
-    -121 before training, -95 after 15 iterations, -76 after 30). Compilation is about
-    two thirds of the run's wall time on a 2-core CPU.
+    the evaluation's ``episode/return/hand`` shows within the budget (on CPU, 2026-12-17:
+    -121 before training, -101 after 15 iterations, -85 after 30). Compilation is about
+    60% of the run's wall time on a 2-core CPU (first iteration after 77 of 128 s).
     """
     return Experiment(
         name="quickstart",
