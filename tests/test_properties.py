@@ -3,8 +3,9 @@
 Tasks, for any reset key and any action, in range or not: every observation has its
 declared shape and is finite, the reward and every metric are finite, ``done`` is 0 or
 1, and an out-of-range action acts exactly as its clip to [-1, 1] (the protocol's
-action box). One compiled program per task (reset, then a step of the raw and of the
-clipped action side by side), so the examples cost no compilation.
+action box). Two compiled programs per task, its jitted ``reset`` and ``step`` (those of
+the Gymnasium adapter, shared through the compilation cache), so the examples cost no
+compilation.
 
 Agents, for any finite observation, however large: the deterministic and the sampled
 action have the task's action size, are finite and lie in [-1, 1]; DQN's are rows of
@@ -39,31 +40,29 @@ ACTION_ENTRY = st.floats(min_value=-10.0, max_value=10.0, allow_nan=False, width
 
 @functools.cache
 def task_program(name: str):
+    """The task and its jitted ``reset`` and ``step``, unbatched: the programs ``mjx_dex.gym``'s
+    single env compiles (tests/test_gym.py), so one of the two files finds the other's in
+    the persistent compilation cache."""
     task = tasks.make(name)
-
-    @jax.jit
-    def reset_and_step(key, raw_action):
-        state = task.reset(key)
-        actions = jnp.stack([raw_action, jnp.clip(raw_action, -1.0, 1.0)])
-        return state, jax.vmap(task.step, in_axes=(None, 0))(state, actions)
-
-    return task, reset_and_step
+    return task, jax.jit(task.reset), jax.jit(task.step)
 
 
 @pytest.mark.parametrize("name", tasks.list_tasks())
 def test_task_steps_are_finite_shaped_and_clip_their_actions(name):
-    task, reset_and_step = task_program(name)
+    task, reset, step = task_program(name)
 
     @PROPERTY_SETTINGS
     @given(seed=SEEDS, action=st.lists(ACTION_ENTRY, min_size=task.action_size, max_size=task.action_size))
     def check(seed, action):
-        state, stepped = jax.device_get(reset_and_step(jax.random.PRNGKey(seed), jnp.asarray(action, jnp.float32)))
+        state = reset(jax.random.PRNGKey(seed))
+        raw_action = np.asarray(action, np.float32)
+        raw, clipped = jax.device_get((step(state, raw_action), step(state, np.clip(raw_action, -1.0, 1.0))))
+        state = jax.device_get(state)
         for key, shape in task.observation_size.items():
-            assert state.obs[key].shape == tuple(shape) and stepped.obs[key].shape == (2, *shape), key
+            assert state.obs[key].shape == tuple(shape) and raw.obs[key].shape == tuple(shape), key
         assert all_finite(state.obs) and all_finite(state.metrics)
-        assert all_finite(stepped.obs) and all_finite(stepped.reward) and all_finite(stepped.metrics)
-        assert set(np.unique(stepped.done)) <= {0.0, 1.0}
-        raw, clipped = jax.tree.map(lambda x: x[0], stepped), jax.tree.map(lambda x: x[1], stepped)
+        assert all_finite(raw.obs) and all_finite(raw.reward) and all_finite(raw.metrics)
+        assert raw.done in (0.0, 1.0)
         for field in ("obs", "reward", "done", "metrics"):
             jax.tree.map(np.testing.assert_array_equal, getattr(raw, field), getattr(clipped, field))
 
