@@ -27,6 +27,8 @@ import mujoco
 import numpy as np
 from PIL import Image
 
+from mjx_dex.agents.acting import EPISODE_FIELDS
+
 __all__ = ["RenderError", "gl_backend", "rollout", "episodes", "select_env", "frames", "control_fps", "write_video", "filmstrip"]
 
 
@@ -200,8 +202,7 @@ def frames(task, states, camera=None, width: int = 320, height: int = 240) -> np
     ``acting.EPISODE_KEY``); ``select_env`` picks one env of a batch.
     ``camera``: None (the task's default view), a camera name of the model, or a ``mujoco.MjvCamera``."""
     data = getattr(states, "pipeline_state", states)
-    fields = {name: np.asarray(data[name] if isinstance(data, Mapping) else getattr(data, name))
-              for name in ("qpos", "qvel", "mocap_pos", "mocap_quat")}  # fmt: skip
+    fields = {name: np.asarray(data[name] if isinstance(data, Mapping) else getattr(data, name)) for name in EPISODE_FIELDS}
     if fields["qpos"].ndim == 1:
         fields = {name: values[None] for name, values in fields.items()}
     if fields["qpos"].ndim != 2:
