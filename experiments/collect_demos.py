@@ -12,6 +12,7 @@ file (the report counts them), as a teleoperator keeps the takes that worked.
 """
 
 import dataclasses
+import functools
 import json
 import os
 from typing import Any
@@ -86,11 +87,18 @@ def expert_rollout(task, episode_length: int, num_envs: int, observation_key: st
     return collect
 
 
+@functools.lru_cache(maxsize=4)
+def compiled_expert_rollout(task_name: str, task_config, num_envs: int, observation_key: str):
+    """``expert_rollout`` of ``tasks.make(task_name, task_config)``, compiled once per process
+    and settings (an experiment's collection and a later one of the same settings share it)."""
+    task = tasks.make(task_name, task_config)
+    rollout = expert_rollout(task, task_config.episode_length, num_envs, observation_key)
+    return rollout.lower(jax.random.PRNGKey(0)).compile()
+
+
 def collect(config: CollectDemosConfig) -> tuple[demos.Demonstrations, dict]:
     """The dataset and a summary (episodes run, kept, expert success rate, mean length)."""
-    task = tasks.make(config.task_name, config.task)
-    episode_length = config.task.episode_length
-    rollout = expert_rollout(task, episode_length, config.num_envs, config.observation_key)
+    rollout = compiled_expert_rollout(config.task_name, config.task, config.num_envs, config.observation_key)
     parts, key, done = [], jax.random.PRNGKey(config.seed), 0
     while done < config.num_episodes:
         key, batch_key = jax.random.split(key)

@@ -164,8 +164,9 @@ def evaluate(run_dir: str, config: EvalConfig, task_overrides: dict[str, str]) -
     rows, per_episode = [], {}
     for seed in seeds:
         key = keys[seed]
+        params = jax.device_get(policies[seed].params)  # saved or recovered (sharded): one trace for both
         for mode in modes:
-            metrics = jax.device_get((deterministic if mode == "deterministic" else stochastic)(policies[seed].params, key))
+            metrics = jax.device_get((deterministic if mode == "deterministic" else stochastic)(params, key))
             per_episode[(seed, mode)] = metrics
             rows.append({"seed": seed, "mode": mode, **{f"eval/{k}": float(np.mean(v)) for k, v in sorted(metrics.items())}})
 

@@ -140,22 +140,16 @@ def _prepare_to_train(mode: str, run_dir: str, experiment: Experiment) -> None:
 
 
 def evaluate_run(experiment: Experiment, run_dir: str, eval_sets, rollouts: int) -> str:
-    """Evaluates a finished run's final policies on each object set; writes ``generalisation.csv``."""
+    """Evaluates a finished run's final policies on each object set; writes ``generalisation.csv``.
+    The evaluation program is compiled once per trainer and number of rollouts."""
     trainer = runner.trainer_for(experiment)
     keys = runner.seed_keys(experiment)
     checkpointer = Checkpointer(os.path.join(run_dir, "checkpoints"))
     state = checkpointer.restore_state(trainer.abstract_state(keys))
     checkpointer.close()
     agent, episode_length = trainer.agent, experiment.task.episode_length
-    jax.clear_caches()  # lower the evaluation program from cleared caches (runner's docstring)
-    base_task = tasks.make("kinesthetic_rotate", experiment.task)
-
-    def one_rollout(policy_params, key, mass_kg, com_m):
-        env = EpisodeWrapper(DivergenceGuard(base_task.with_objects(mass_kg[None], com_m[None])), episode_length)
-        return final_episode_metrics(env, lambda obs: agent.act(policy_params, obs), env.reset(key), episode_length)
-
-    evaluate = jax.jit(jax.vmap(jax.vmap(one_rollout, in_axes=(None, 0, 0, 0)), in_axes=(0, 0, None, None)))
-    rows = []
+    policy_params = agent.policy(state)
+    inputs = []
     for set_index, set_name in enumerate(eval_sets):
         objects = OBJECT_SETS[set_name]
         object_index = np.arange(rollouts) % len(objects)
@@ -163,7 +157,23 @@ def evaluate_run(experiment: Experiment, run_dir: str, eval_sets, rollouts: int)
         com_m = jnp.array([objects[i][1] for i in object_index], jnp.float32)
         set_key = jax.random.fold_in(jax.random.PRNGKey(experiment.run.seed + 2_000_003), set_index)
         rollout_keys = jnp.stack([jax.random.split(jax.random.fold_in(set_key, s), rollouts) for s in range(len(keys))])
-        metrics = jax.device_get(evaluate(agent.policy(state), rollout_keys, mass_kg, com_m))
+        inputs.append((set_name, object_index, rollout_keys, mass_kg, com_m))
+
+    def compile_evaluation():
+        jax.clear_caches()  # lower the evaluation program from cleared caches (runner's docstring)
+        base_task = tasks.make("kinesthetic_rotate", experiment.task)
+
+        def one_rollout(policy_params, key, mass_kg, com_m):
+            env = EpisodeWrapper(DivergenceGuard(base_task.with_objects(mass_kg[None], com_m[None])), episode_length)
+            return final_episode_metrics(env, lambda obs: agent.act(policy_params, obs), env.reset(key), episode_length)
+
+        evaluate = jax.jit(jax.vmap(jax.vmap(one_rollout, in_axes=(None, 0, 0, 0)), in_axes=(0, 0, None, None)))
+        return evaluate.lower(policy_params, *inputs[0][2:]).compile()
+
+    evaluate = trainer.keep(("generalisation", rollouts), compile_evaluation)
+    rows = []
+    for set_name, object_index, rollout_keys, mass_kg, com_m in inputs:
+        metrics = jax.device_get(evaluate(policy_params, rollout_keys, mass_kg, com_m))
         for seed in range(len(keys)):
             for rollout in range(rollouts):
                 rows.append({

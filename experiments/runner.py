@@ -11,10 +11,12 @@ as the uninterrupted run would. A finished run also saves its policy
 (``RUN_DIR/policy``, ``mjx_dex.policy``). Run directories written before agents were named
 (a ``ppo`` config section, no ``agent_name``) are read as PPO runs (``upgrade_config``).
 
-Compiled programs are reused: ``trainer_for(config)`` keeps the trainer of the last
-config and returns it again while the programs a config defines stay the same (runs
-that differ only in length, seed or recording, a resume, the evaluation after
-training). A new trainer starts from cleared JAX caches (``jax.clear_caches``): how JAX
+Compiled programs are reused: ``trainer_for(config)`` keeps the trainers of the last
+``TRAINERS_KEPT`` configs and returns one again while the programs a config defines stay
+the same (runs that differ only in length, seed or recording, a resume, the evaluation
+after training, an experiment that comes back to an earlier run). A kept trainer holds
+its compiled executables, which outlive the cache clearing below. A new trainer starts
+from cleared JAX caches (``jax.clear_caches``): how JAX
 lowers a program depends on what its in-memory trace caches already hold (equal
 nested jaxprs are shared or duplicated as separate functions), so without the clear
 the same program lowers to differently named modules in different processes and
@@ -22,6 +24,7 @@ misses the persistent compilation cache. From cleared caches it lowers to the sa
 module in any process (tests, notebooks, a resumed run), and the cache serves it.
 """
 
+import collections
 import concurrent.futures
 import csv
 import dataclasses
@@ -134,9 +137,21 @@ class Trainer:
         self.agent = build_agent(config)
         parallel = DataParallel(self.agent, make_mesh(config.run.num_devices))
         self.init, self.iteration, self.evaluate = parallel.init, parallel.iteration, parallel.evaluate
-        self.abstract_state = parallel.abstract_state
+        self._parallel = parallel
         self._jitted = (parallel.iteration, parallel.evaluate)
         self._compiled_types = None
+        self._programs = {}
+
+    def abstract_state(self, keys):
+        """Shapes, dtypes and shardings of ``init(keys)`` (traced once per shape of ``keys``)."""
+        return self.keep(("abstract_state", *_types(keys)), lambda: self._parallel.abstract_state(keys))
+
+    def keep(self, name, build):
+        """``build()``, once per ``name``, kept as long as this trainer is: what is costly to
+        build again, such as a program an experiment compiles around the trainer's agent."""
+        if name not in self._programs:
+            self._programs[name] = build()
+        return self._programs[name]
 
     def start(self, keys, evaluation_keys, restore=None):
         """The state a run starts from, ``init(keys)`` or ``restore(init(keys))`` (a checkpoint),
@@ -191,19 +206,24 @@ def program_key(config) -> tuple:
             config.run.num_seeds, config.run.num_devices)  # fmt: skip
 
 
-_last_trainer: tuple[tuple, Trainer] | None = None
+TRAINERS_KEPT = 8
+"""How many trainers ``trainer_for`` keeps, the least recently used dropped first."""
+
+_trainers: collections.OrderedDict[tuple, Trainer] = collections.OrderedDict()
 
 
 def trainer_for(config) -> Trainer:
-    """The trainer of ``config``: the last one built if its programs are the same, else a new
-    one built from cleared JAX caches (module docstring)."""
-    global _last_trainer
+    """The trainer of ``config``: a kept one if its programs are the same, else a new one
+    built from cleared JAX caches (module docstring)."""
     key = program_key(config)
-    if _last_trainer is None or _last_trainer[0] != key:
-        _last_trainer = None
-        jax.clear_caches()
-        _last_trainer = (key, Trainer(config))
-    return _last_trainer[1]
+    if key in _trainers:
+        _trainers.move_to_end(key)
+        return _trainers[key]
+    while len(_trainers) >= TRAINERS_KEPT:
+        _trainers.popitem(last=False)
+    jax.clear_caches()
+    _trainers[key] = Trainer(config)
+    return _trainers[key]
 
 
 def _append_csv(path: str, rows: list[dict]) -> None:

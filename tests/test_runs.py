@@ -1,5 +1,6 @@
 """Runs of experiments.run: exact resume, refusals, interrupted checkpoints, reports, CLI."""
 
+import collections
 import dataclasses
 import os
 import shutil
@@ -150,7 +151,8 @@ def test_module_entry_point_runs_quickstart_smoke_bit_identical_to_the_same_run_
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
 
 
-def test_the_trainer_is_reused_while_its_programs_stay_the_same(tmp_path):
+def test_the_trainer_is_reused_while_its_programs_stay_the_same(tmp_path, monkeypatch):
+    monkeypatch.setattr(runner, "_trainers", collections.OrderedDict())  # the other tests' trainers stay kept
     config = smoke_config(tmp_path, 2)
     trainer = runner.trainer_for(config)
     longer = smoke_config(tmp_path, 7)
@@ -160,7 +162,12 @@ def test_the_trainer_is_reused_while_its_programs_stay_the_same(tmp_path):
     other_seed_count = dataclasses.replace(config, run=dataclasses.replace(config.run, num_seeds=2))
     for other in (other_network, other_seed_count):
         assert runner.trainer_for(other) is not trainer
-    assert runner.trainer_for(config) is not trainer  # only the last one is kept
+    assert runner.trainer_for(config) is trainer  # kept, and now the most recently used
+    others = [dataclasses.replace(config, agent=dataclasses.replace(config.agent, policy_hidden_sizes=(width,)))
+              for width in range(1, runner.TRAINERS_KEPT + 1)]  # fmt: skip
+    assert len({id(runner.trainer_for(other)) for other in others}) == runner.TRAINERS_KEPT
+    assert runner.trainer_for(others[-1]) is runner.trainer_for(others[-1])
+    assert runner.trainer_for(config) is not trainer  # the least recently used was dropped
 
 
 def test_a_run_directory_from_before_agents_were_named_resumes_as_ppo(tmp_path):
