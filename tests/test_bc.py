@@ -151,3 +151,15 @@ def test_bad_input_is_refused(demo_path, tmp_path):
         missing.init(jax.random.PRNGKey(0))
     with pytest.raises(ValueError, match="scale must be > 0"):
         ResidualAction(PointReach(), lambda obs: obs["state"][..., :1], 0.0)
+
+
+def test_the_dataset_is_read_again_when_its_file_changes(demo_path, tmp_path):
+    path = str(tmp_path / "demos.npz")
+    full = demos.load(demo_path)
+    demos.save(path, full)
+    agent = BC(dataclasses.replace(CONFIG, demos_path=path), PointReach(), EPISODE_LENGTH)
+    first = agent.dataset()
+    assert agent.dataset() is first  # loaded once while the file stays the same
+    demos.save(path, full.episodes(np.arange(NUM_EPISODES // 2)))
+    half = agent.dataset()
+    assert half["train_obs"].shape[0] + half["validation_obs"].shape[0] == full.num_steps // 2

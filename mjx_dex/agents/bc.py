@@ -27,6 +27,7 @@ Definitions and choices:
 """
 
 import dataclasses
+import os
 from typing import ClassVar, Literal
 
 import jax
@@ -116,6 +117,15 @@ def split_episodes(num_episodes: int, validation_fraction: float, seed: int) -> 
     return np.sort(order[held_out:]), np.sort(order[:held_out])
 
 
+def _file_stamp(path: str) -> tuple[int, int] | None:
+    """(modification time in ns, size in bytes) of ``path``, or None if it can't be read."""
+    try:
+        status = os.stat(path)
+    except OSError:
+        return None
+    return status.st_mtime_ns, status.st_size
+
+
 class BC:
     """Behaviour cloning for one config on one task (the agent protocol); all methods are pure."""
 
@@ -132,11 +142,14 @@ class BC:
         self.task_name, self.task_config = getattr(task, "name", None), getattr(task, "config", None)
         self.net = MLP(config.hidden_sizes, self.action_size, config.activation)
         self.optimizer = optax.inject_hyperparams(optax.adam)(learning_rate=config.learning_rate)
-        self._dataset = None
+        self._dataset, self._dataset_stamp = None, None
 
     def dataset(self) -> dict[str, np.ndarray]:
-        """The demonstrations split into training and validation arrays (loaded once, checked against the task)."""
-        if self._dataset is None:
+        """The demonstrations split into training and validation arrays, checked against the
+        task; loaded once, and again when the file has changed (an agent outlives a run:
+        ``experiments.runner`` keeps trainers)."""
+        stamp = _file_stamp(self.config.demos_path)
+        if self._dataset is None or stamp != self._dataset_stamp:
             cfg = self.config
             demos = demo_store.load(cfg.demos_path, self.task_name, self.task_config, self.observation_size, self.action_size)
             check(demos.observation_key == cfg.policy_obs_key, "policy_obs_key",
@@ -149,6 +162,7 @@ class BC:
                 "train_obs": train.observations, "train_actions": train.actions,
                 "validation_obs": validation.observations, "validation_actions": validation.actions,
             }  # fmt: skip
+            self._dataset_stamp = stamp
         return self._dataset
 
     @property
