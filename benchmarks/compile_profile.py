@@ -148,17 +148,16 @@ class _WorkerProfile(CompileProfile):
 def merge(directory: str) -> dict:
     """The profiles the workers wrote to ``directory``, as one (files are disjoint
     under ``--dist loadfile``; ``pytest_s`` is the longest worker's session)."""
-    files, programs, pytest_s = collections.defaultdict(collections.Counter), collections.defaultdict(collections.Counter), 0.0
+    merged, pytest_s = CompileProfile(listen=False), 0.0
     for name in sorted(os.listdir(directory)):
         with open(os.path.join(directory, name)) as f:
             worker = json.load(f)
         pytest_s = max(pytest_s, worker["pytest_s"])
         for key, counts in worker["files"].items():
-            files[key].update(counts)
+            merged.files[key].update(counts)
         for key, counts in worker["programs"].items():
-            programs[key].update(counts)
-    return {"pytest_s": pytest_s, "cache_dir": os.environ.get("MJX_DEX_COMPILATION_CACHE"),
-            "files": {k: dict(v) for k, v in files.items()}, "programs": {k: dict(v) for k, v in programs.items()}}  # fmt: skip
+            merged.programs[key].update(counts)
+    return merged.raw(pytest_s)
 
 
 def main(argv=None) -> int:

@@ -76,7 +76,7 @@ def recover_from_checkpoint(run_dir: str, experiment: Experiment) -> tuple[list[
     checkpointer = Checkpointer(checkpoints)
     state = checkpointer.restore_state(like)
     step = checkpointer.restored_step
-    params = jax.vmap(agent.policy)(state)
+    params = jax.device_get(jax.vmap(agent.policy)(state))  # host arrays, as a saved policy's: the same program serves both
     policies = [
         saved_policy.Policy(experiment.agent_name, agent, jax.tree.map(lambda x, s=s: x[s], params), experiment.task_name,
                             experiment.task, s)  # fmt: skip
@@ -164,9 +164,8 @@ def evaluate(run_dir: str, config: EvalConfig, task_overrides: dict[str, str]) -
     rows, per_episode = [], {}
     for seed in seeds:
         key = keys[seed]
-        params = jax.device_get(policies[seed].params)  # saved or recovered (sharded): one trace for both
         for mode in modes:
-            metrics = jax.device_get((deterministic if mode == "deterministic" else stochastic)(params, key))
+            metrics = jax.device_get((deterministic if mode == "deterministic" else stochastic)(policies[seed].params, key))
             per_episode[(seed, mode)] = metrics
             rows.append({"seed": seed, "mode": mode, **{f"eval/{k}": float(np.mean(v)) for k, v in sorted(metrics.items())}})
 

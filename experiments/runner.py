@@ -140,7 +140,7 @@ class Trainer:
         self._parallel = parallel
         self._jitted = (parallel.iteration, parallel.evaluate)
         self._compiled_types = None
-        self._programs = {}
+        self._kept = {}
 
     def abstract_state(self, keys):
         """Shapes, dtypes and shardings of ``init(keys)`` (traced once per shape of ``keys``)."""
@@ -149,9 +149,9 @@ class Trainer:
     def keep(self, name, build):
         """``build()``, once per ``name``, kept as long as this trainer is: what is costly to
         build again, such as a program an experiment compiles around the trainer's agent."""
-        if name not in self._programs:
-            self._programs[name] = build()
-        return self._programs[name]
+        if name not in self._kept:
+            self._kept[name] = build()
+        return self._kept[name]
 
     def start(self, keys, evaluation_keys, restore=None):
         """The state a run starts from, ``init(keys)`` or ``restore(init(keys))`` (a checkpoint),
