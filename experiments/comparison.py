@@ -26,7 +26,12 @@ def agent_variant(config: PPOConfig, variant: str, coefficients: tuple[float, fl
 
     ``ppo``: one critic on the task reward. ``single_composite``: one critic on
     b1 r_ext + b2 r_hand + b3 r_unc. ``multi_critic``: heads V_ext, V_hand, V_unc on
-    their own rewards, advantages combined with (b1, b2, b3) (eq. 5).
+    their own rewards, each on its own network, advantages standardised per head and
+    combined with (b1, b2, b3) (eq. 5). Both curious arms divide r_ext and r_hand by the
+    running std of their own returns (``agents.reward_scale``; r_unc is so normalised
+    by the curiosity), so beta sets each stream's weight in both, and both treat unc as
+    episodic (the single critic's composite return has to be), so they differ only in
+    the critic.
     """
     check(variant in AGENT_VARIANTS, "agents", f"{variant!r} is not one of {list(AGENT_VARIANTS)}")
     if variant == "ppo":
@@ -37,6 +42,8 @@ def agent_variant(config: PPOConfig, variant: str, coefficients: tuple[float, fl
         reward_components=("ext", "hand", "unc"),
         reward_coefficients=tuple(coefficients),
         multi_critic=variant == "multi_critic",
+        component_episodic=(True, True, True),
+        normalize_reward_components=True,
     )
 
 
@@ -109,6 +116,11 @@ def write_report(comparison_dir: str, config: ComparisonExperiment) -> str:
         f"(base seed {config.run.seed}), {config.agent.num_envs} envs x {config.agent.unroll_length} steps x "
         f"{config.agent.num_iterations} iterations per seed.",
         "Values: deterministic-policy evaluation, mean over seeds ± 95% confidence interval (Student t).",
+        "Reading of eq. (5) (docs/agents/ppo.md): single_composite and multi_critic learn from the same rewards, r_ext and "
+        "r_hand divided by the running std of their own returns and r_unc by the curiosity's, all three episodic; they "
+        "differ only in the critic (one value of sum_h beta_h r_h, or one separately trained value network per stream "
+        "with each head's advantage standardised before the beta combination); `train/advantage_share/HEAD` in train.csv "
+        "is each head's share of the combined advantage's variance.",
         "",
     ]
     for task_name in config.tasks:

@@ -149,6 +149,8 @@ def smoke(config):
         sections["eval_rollouts"] = 4
     if hasattr(config, "env_steps"):  # a budget in env steps: 64 = 2 to 4 smoke iterations of each agent
         sections.update(env_steps=64, learning_rate_factors=(1.0,))
+    if hasattr(config, "replay_ratio_factors"):
+        sections["replay_ratio_factors"] = (1.0,)
     return dataclasses.replace(config, **sections)
 
 
@@ -166,11 +168,21 @@ def grasp_algos():
         # the replay agents learn from 4096-transition batches (SAC: 128 gradient steps per
         # iteration, DQN: 64) out of 2^20 transitions (32 iterations, about 1 GB per seed;
         # every checkpoint holds the buffer, hence the sparse checkpoints).
+        # Updates (replay ratio = sampled per collected transition; UTD = gradient steps per
+        # env step = replay ratio / batch): SAC ratio 16 (UTD 1/256), DQN 8 (1/512), so at
+        # 2M env steps SAC takes 61 x 128 = 7,808 gradient steps and DQN 3,904. Massively
+        # parallel off-policy methods run at ratios of 16 (FastTD3 on Isaac Lab, 4096 envs;
+        # Parallel Q-Learning) to 64 (FastTD3 on Playground, 1024 envs, batch 32768, 2
+        # updates per step) and 256 (Brax SAC on hopper), and FastTD3 needed tens of millions
+        # of env steps on the Shadow cube; so the sweep adds ratio x4 (SAC 64, DQN 32), and
+        # the 2M-step budget is provisional until a GPU learning curve shows SAC's and DQN's
+        # success flat at its end (issue 24's grasp_algos run). DQN copies its target every
+        # 64 gradient steps (one iteration's, as before the period was counted in steps).
         ppo=PPOConfig(num_envs=2048, unroll_length=16, num_minibatches=8, num_epochs=4, num_eval_envs=256),
-        sac=SACConfig(num_envs=2048, unroll_length=16, batch_size=4096, utd_ratio=16.0, replay_capacity=1_048_576,
+        sac=SACConfig(num_envs=2048, unroll_length=16, batch_size=4096, replay_ratio=16.0, replay_capacity=1_048_576,
                       min_replay_size=32_768, num_eval_envs=256),
-        dqn=DQNConfig(num_envs=2048, unroll_length=16, batch_size=4096, utd_ratio=8.0, replay_capacity=1_048_576,
-                      min_replay_size=32_768, target_update_period=1, num_eval_envs=256),
+        dqn=DQNConfig(num_envs=2048, unroll_length=16, batch_size=4096, replay_ratio=8.0, replay_capacity=1_048_576,
+                      min_replay_size=32_768, target_update_period=64, num_eval_envs=256),
         env_steps=2_000_000,
         run=RunConfig(num_seeds=3, eval_every=10, checkpoint_every=100),
     )

@@ -6,7 +6,10 @@ factor): every agent gets the same environment-step budget per seed
 iteration, rounded down), ``run.num_seeds`` seeds vmapped per run, and is written to
 ``EXPERIMENT_DIR/AGENT/lr_xFACTOR``. The factor scales every learning-rate field of
 the agent's config (``*learning_rate``); factor 1 is the comparison itself, the
-others the sensitivity sweep. ``--resume EXPERIMENT_DIR`` continues unfinished runs
+others the sensitivity sweep. The replay agents (SAC, DQN) also train at each factor
+of ``replay_ratio_factors`` other than 1 (their ``replay_ratio`` scaled, learning
+rates at factor 1), in ``EXPERIMENT_DIR/AGENT/rr_xFACTOR``: the comparison must be
+decided neither by under-training them nor by a budget only PPO can use. ``--resume EXPERIMENT_DIR`` continues unfinished runs
 and skips finished ones, so the experiment runs in chunks (``run.stop_after_s``); a
 run directory holding its evaluation counts as finished without its checkpoints
 (``runner.holds_final_evaluation``), so runs trained elsewhere merge by copying.
@@ -61,6 +64,9 @@ class GraspAlgosExperiment:
     """Environment steps per seed of every run."""
     learning_rate_factors: tuple[float, ...] = (1.0, 3.0, 1.0 / 3.0)
     """Scales of every learning rate; 1.0 is the comparison, the rest the sensitivity sweep."""
+    replay_ratio_factors: tuple[float, ...] = (1.0, 4.0)
+    """Scales of the replay agents' ``replay_ratio`` (sampled per collected transition); 1.0
+    is the comparison, the rest a sweep of SAC and DQN only (PPO has no replay)."""
 
     def __post_init__(self):
         check(len(self.agents) >= 1, "agents", "needs at least one agent")
@@ -69,15 +75,24 @@ class GraspAlgosExperiment:
         check(1.0 in self.learning_rate_factors, "learning_rate_factors", "must contain 1.0 (the comparison itself)")
         check(all(f > 0 for f in self.learning_rate_factors), "learning_rate_factors", "must be > 0")
         check(self.env_steps >= 1, "env_steps", f"must be >= 1, got {self.env_steps}")
+        check(1.0 in self.replay_ratio_factors, "replay_ratio_factors", "must contain 1.0 (the comparison itself)")
+        check(all(f > 0 for f in self.replay_ratio_factors), "replay_ratio_factors", "must be > 0")
+        for agent in REPLAY_AGENTS:
+            for factor in self.replay_ratio_factors:
+                self.agent_config(agent, 1.0, factor)  # refuses a ratio that gives no whole number of gradient steps
 
-    def agent_config(self, agent: str, factor: float):
-        """The agent's config with its learning rates scaled by ``factor`` and the budget's iterations."""
+    def agent_config(self, agent: str, factor: float, replay_ratio_factor: float = 1.0):
+        """The agent's config with its learning rates scaled by ``factor``, its replay ratio by
+        ``replay_ratio_factor`` (SAC and DQN) and the budget's iterations."""
         config = getattr(self, agent)
-        rates = {f.name: getattr(config, f.name) * factor for f in dataclasses.fields(config) if f.name.endswith("learning_rate")}
+        changes = {f.name: getattr(config, f.name) * factor for f in dataclasses.fields(config) if f.name.endswith("learning_rate")}
+        if replay_ratio_factor != 1.0:
+            changes["replay_ratio"] = config.replay_ratio * replay_ratio_factor
         num_iterations = max(1, self.env_steps // config.env_steps_per_iteration)
-        return dataclasses.replace(config, num_iterations=num_iterations, **rates)
+        return dataclasses.replace(config, num_iterations=num_iterations, **changes)
 
     def runs(self) -> list[tuple[str, float, Experiment]]:
+        """(agent, learning-rate factor, Experiment) of the learning-rate runs; ``replay_runs`` has the others."""
         return [
             (agent, factor, Experiment(
                 name=f"{self.name}/{agent}/{run_name(factor)}", task_name="prosthetic_grasp", task=self.task,
@@ -87,9 +102,44 @@ class GraspAlgosExperiment:
             for factor in self.learning_rate_factors
         ]
 
+    def agent_experiment(self, agent: str, replay_ratio_factor: float) -> Experiment:
+        """The replay-ratio run of ``agent`` at ``replay_ratio_factor``."""
+        return next(e for a, f, e in self.replay_runs() if (a, f) == (agent, replay_ratio_factor))
+
+    def replay_runs(self) -> list[tuple[str, float, Experiment]]:
+        """(agent, replay-ratio factor, Experiment) of the replay-ratio sweep (factors other than 1)."""
+        return [
+            (agent, factor, Experiment(
+                name=f"{self.name}/{agent}/{replay_run_name(factor)}", task_name="prosthetic_grasp", task=self.task,
+                agent_name=agent, agent=self.agent_config(agent, 1.0, factor), run=self.run,
+            ))  # fmt: skip
+            for agent in self.agents if agent in REPLAY_AGENTS
+            for factor in self.replay_ratio_factors if factor != 1.0
+        ]
+
+
+REPLAY_AGENTS = ("sac", "dqn")
+
 
 def run_name(factor: float) -> str:
     return f"lr_x{factor:.3g}"
+
+
+def replay_run_name(factor: float) -> str:
+    return f"rr_x{factor:.3g}"
+
+
+def replay_figures(config, env_steps_per_second: float | None = None) -> str:
+    """Replay ratio, update-to-data ratio, gradient steps per iteration and in all (and per
+    second, given the run's env steps/s) of a replay agent's config; '-' for PPO."""
+    if not hasattr(config, "replay_ratio"):
+        return "-"
+    gradient_steps = config.gradient_steps_per_iteration
+    text = (f"replay ratio {config.replay_ratio:g}, UTD {config.update_to_data_ratio:.4g}, {gradient_steps} gradient steps "
+            f"per iteration, {gradient_steps * config.num_iterations:,} in all")  # fmt: skip
+    if env_steps_per_second:
+        text += f", {env_steps_per_second * config.update_to_data_ratio:,.0f} per second"
+    return text
 
 
 def run(config: GraspAlgosExperiment, resume: str | None = None) -> str:
@@ -97,6 +147,8 @@ def run(config: GraspAlgosExperiment, resume: str | None = None) -> str:
     experiment_dir = runner.open_experiment_dir(config, resume)
     start = time.perf_counter()
     runs = [(os.path.join(experiment_dir, agent, run_name(factor)), experiment) for agent, factor, experiment in config.runs()]
+    runs += [(os.path.join(experiment_dir, agent, replay_run_name(factor)), experiment)
+             for agent, factor, experiment in config.replay_runs()]  # fmt: skip
     runner.train_runs(runs, config.run.stop_after_s, start)
     write_report(experiment_dir, config)
     return experiment_dir
@@ -171,6 +223,25 @@ def write_report(experiment_dir: str, config: GraspAlgosExperiment) -> str:
         report.plot_bars({agent: {"success": overall} for agent, (overall, _) in base.items()},
                          os.path.join(experiment_dir, "success.png"), config.name, "final success rate")  # fmt: skip
         lines += ["![success](success.png)", ""]
+    lines += ["## Updates of each agent", "",
+              "Replay ratio = sampled transitions per collected one; UTD (update-to-data) = gradient steps per env step.", ""]
+    updates = [(agent, run_name(1.0), config.agent_config(agent, 1.0)) for agent in config.agents]
+    updates += [(agent, replay_run_name(factor), experiment.agent) for agent, factor, experiment in config.replay_runs()]
+    for agent, name, agent_config in updates:
+        rate = runner.env_steps_per_second(os.path.join(experiment_dir, agent, name))
+        lines.append(f"- `{agent}/{name}`: {replay_figures(agent_config, rate)}")
+    lines.append("")
+    replay_factors = [f for f in config.replay_ratio_factors if f != 1.0]
+    if replay_factors and results:
+        lines += ["## Sensitivity to the replay ratio", "", "| agent | x1 | " + " | ".join(f"x{f:.3g}" for f in replay_factors) + " |",
+                  "| --- | --- |" + " --- |" * len(replay_factors)]  # fmt: skip
+        for agent in [a for a in config.agents if a in REPLAY_AGENTS]:
+            cells = [f"{results[(agent, 1.0)][0].mean():.3f}" if (agent, 1.0) in results else "-"]
+            for factor in replay_factors:
+                rows = runner.final_rows(os.path.join(experiment_dir, agent, replay_run_name(factor)), config.agent_experiment(agent, factor))
+                cells.append("-" if rows is None else f"{per_seed_success(rows, config.task.objects)[0].mean():.3f}")
+            lines.append(f"| {agent} | " + " | ".join(cells) + " |")
+        lines.append("")
     factors = config.learning_rate_factors
     if len(factors) > 1 and results:
         lines += ["## Sensitivity to the learning rate", "",

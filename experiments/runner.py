@@ -390,6 +390,9 @@ def run(config, resume: str | None = None, run_dir: str | None = None) -> str:
             faults[label] = faults.get(label, 0.0) + means.get(name, 0.0) * config.run.num_seeds
             if faults[label] > 0:
                 postfix[label] = f"{faults[label]:.0f}"
+        for name, value in means.items():  # each value head's share of the combined advantage (multi-critic)
+            if name.startswith("train/advantage_share/") and len(getattr(config.agent, "value_heads", ())) > 1:
+                postfix[f"share_{name.rsplit('/', 1)[1]}"] = f"{value:.2f}"
         if means["train/episodes"] > 0:  # keep the last finished episodes' values otherwise
             postfix["return"] = f"{means['episode_end/episode/return']:.2f}"
             if "episode_end/success" in means:
@@ -467,6 +470,15 @@ def holds_final_evaluation(run_dir: str, experiment) -> bool:
         return False
     with open(config_path) as f:
         return same_training(json.load(f), experiment)
+
+
+def env_steps_per_second(run_dir: str) -> float | None:
+    """The training env steps/s a run recorded in ``timing.json`` (None before its second iteration)."""
+    path = os.path.join(run_dir, "timing.json")
+    if not os.path.exists(path):
+        return None
+    with open(path) as f:
+        return json.load(f).get("env_steps_per_second")
 
 
 def wall_clock_s(run_dir: str) -> float:

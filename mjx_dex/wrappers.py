@@ -150,12 +150,14 @@ class ObservationHistory(Wrapper):
 
 
 class DivergenceGuard(Wrapper):
-    """Turns a diverged simulation (non-finite qpos, qvel, observation, reward or reward
-    component) into a termination.
+    """Ends the episode of a diverged simulation (non-finite qpos, qvel, observation,
+    reward or reward component).
 
     The diverged environment gets done = 1, zero rewards and finite observations, and
     ``metrics["diverged"] = 1``; ``AutoReset`` then starts it afresh. Other
     environments of the batch and the learner never see the NaN (SPEC section 7).
+    The learners take such a step as a truncation that carries no transition
+    (``acting.transition_weights``): no termination, no weight, no replay.
     """
 
     def reset(self, rng: jax.Array) -> State:

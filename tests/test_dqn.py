@@ -22,11 +22,11 @@ CONFIG = DQNConfig(
     batch_size=128,
     replay_capacity=8192,
     min_replay_size=256,  # two iterations of uniformly random actions
-    utd_ratio=8.0,  # 8 gradient steps per iteration
+    replay_ratio=8.0,  # 8 gradient steps per iteration
     learning_rate=3e-3,
     discount=0.9,
     target_update="periodic",
-    target_update_period=2,
+    target_update_period=16,  # gradient steps: every second learning iteration
     epsilon_decay_steps=3000,
     hidden_sizes=(32, 32),
     num_eval_envs=64,
@@ -91,17 +91,17 @@ def test_the_buffer_records_the_index_of_the_action_the_environment_stepped_with
     np.testing.assert_allclose(moved, 0.2 * np.array([-1.0, 0.0, 1.0])[index], atol=1e-5)
 
 
-def test_periodic_target_update_copies_the_online_network_every_period(compiled, trained):
-    # after 60 iterations ((59 + 1) % 2 == 0) the target is a fresh copy
-    state = trained[0]
-    for q, target in zip(jax.tree.leaves(state.q_params), jax.tree.leaves(state.target_q_params)):
-        np.testing.assert_array_equal(q, target)
+def test_periodic_target_update_copies_the_online_network_every_period_of_gradient_steps(compiled, trained):
+    # learning starts in iteration 2 (min_replay_size: two iterations' transitions): 59 x 8 gradient steps in 60
+    assert np.asarray(trained[0].gradient_steps).tolist() == [59 * 8] * len(np.asarray(trained[0].gradient_steps))
     agent, keys, init, iterate, _ = compiled
     state = init(keys)
-    for _ in range(3):  # updates in iterations 1 and 2, a copy after iteration 1, none after iteration 2
+    equal = []
+    for _ in range(4):  # gradient steps 8, 16 (a copy), 24 after iterations 2, 3, 4
         state, _ = iterate(state)
-    pairs = zip(jax.tree.leaves(state.q_params), jax.tree.leaves(state.target_q_params))
-    assert not all(np.array_equal(q, t) for q, t in pairs)
+        equal.append(all(np.array_equal(q, t) for q, t in zip(jax.tree.leaves(state.q_params), jax.tree.leaves(state.target_q_params))))
+    assert np.asarray(state.gradient_steps).tolist() == [24] * len(keys)
+    assert equal == [True, False, True, False]  # no step yet (both initial), 8 steps, a copy at 16, 8 more
 
 
 def test_polyak_target_update_averages_after_every_gradient_step():
@@ -117,9 +117,9 @@ def test_polyak_target_update_averages_after_every_gradient_step():
         items = {"obs": obs, "next_obs": obs, "action_index": jnp.arange(64, dtype=jnp.int32) % 3,
                  "reward": jnp.ones(64), "termination": jnp.zeros(64)}  # fmt: skip
         buffer = replay.insert(replay.init(jax.tree.map(lambda x: x[0], items), 64), items)
-        carry = (q_params, target_params, agent.optimizer.init(q_params))
+        carry = (q_params, target_params, agent.optimizer.init(q_params), jnp.zeros((), jnp.int32))
         stats = normalization.init_statistics(example)
-        (new_q, new_target, _), _ = agent._gradient_step(stats, buffer, carry, jax.random.PRNGKey(3))
+        (new_q, new_target, _, _), _ = agent._gradient_step(stats, buffer, carry, jax.random.PRNGKey(3))
         return q_params, target_params, new_q, new_target
 
     q_params, target_params, new_q, new_target = one_step()
@@ -227,7 +227,7 @@ def test_dqn_refuses_a_table_of_the_wrong_action_size():
     [
         (dict(batch_size=512, replay_capacity=256), "replay_capacity"),
         (dict(min_replay_size=10_000), "min_replay_size"),
-        (dict(utd_ratio=1.5), "utd_ratio"),
+        (dict(replay_ratio=1.5), "replay_ratio"),
         (dict(target_update="sometimes"), "target_update"),
         (dict(target_update_period=0), "target_update_period"),
         (dict(epsilon_end=1.5), "epsilon_end"),

@@ -68,3 +68,20 @@ def test_per_head_discounts_broadcast_over_a_head_axis(rollout):
             scale * rewards, scale * values, scale * bootstrap, terminated, ended, gammas[head], 0.9
         )
         np.testing.assert_allclose(advantages[..., head], expected, rtol=1e-5, atol=1e-5)
+
+
+def test_a_step_of_zero_weight_has_no_advantage_and_its_predecessor_is_scored_as_truncated():
+    # one env, 4 steps; step 2 diverged: weight 0, its episode ended (done), not a termination
+    rewards = np.array([1.0, 2.0, 0.0, 4.0], np.float32)[:, None]
+    values = np.array([0.5, 1.0, 7.0, 2.0], np.float32)[:, None]
+    bootstrap = np.array([1.0, 7.0, 0.0, 3.0], np.float32)[:, None]  # V(s'_t); a diverged step's s' is zeroed
+    terminated = np.zeros((4, 1), np.float32)
+    ended = np.array([0.0, 0.0, 1.0, 0.0], np.float32)[:, None]
+    weights = np.array([1.0, 1.0, 0.0, 1.0], np.float32)[:, None]
+    advantages, _ = compute_gae(rewards, values, bootstrap, terminated, ended, 0.5, 1.0, weights)
+    a3 = 4.0 + 0.5 * 3.0 - 2.0
+    a1 = 2.0 + 0.5 * 7.0 - 1.0  # bootstraps V(s_2) = 7 as at a truncation; A_2 = 0 adds nothing
+    a0 = 1.0 + 0.5 * 1.0 - 0.5 + 0.5 * a1
+    np.testing.assert_allclose(np.asarray(advantages)[:, 0], [a0, a1, 0.0, a3], rtol=1e-6)
+    ones, _ = compute_gae(rewards, values, bootstrap, terminated, ended, 0.5, 1.0, np.ones_like(weights))
+    np.testing.assert_array_equal(np.asarray(ones), np.asarray(compute_gae(rewards, values, bootstrap, terminated, ended, 0.5, 1.0)[0]))

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from mjx_dex.experiments import configs
-from mjx_dex.experiments.grasp_algos import anova_and_tukey, run_name, write_report
+from mjx_dex.config import ConfigError
+from mjx_dex.experiments.grasp_algos import anova_and_tukey, replay_figures, run_name, write_report
 from mjx_dex.experiments.runner import final_rows
 from mjx_dex.experiments.run import main
 
@@ -27,6 +28,26 @@ def test_equal_budgets_and_scaled_learning_rates():
         rates = [f.name for f in dataclasses.fields(base) if f.name.endswith("learning_rate")]
         assert rates and all(getattr(experiment.agent, n) == pytest.approx(getattr(base, n) * factor) for n in rates)
     assert len(config.runs()) == len(config.agents) * len(config.learning_rate_factors)
+
+
+def test_the_replay_ratio_sweep_scales_only_the_replay_agents_and_reports_their_updates():
+    config = configs.grasp_algos()
+    sweep = {(agent, factor): experiment.agent for agent, factor, experiment in config.replay_runs()}
+    assert set(sweep) == {("sac", 4.0), ("dqn", 4.0)}
+    for (agent, factor), agent_config in sweep.items():
+        base = config.agent_config(agent, 1.0)
+        assert agent_config.replay_ratio == base.replay_ratio * factor
+        assert agent_config.gradient_steps_per_iteration == 4 * base.gradient_steps_per_iteration
+        assert agent_config.num_iterations == base.num_iterations
+        assert all(getattr(agent_config, f.name) == getattr(base, f.name) for f in dataclasses.fields(base) if f.name.endswith("learning_rate"))
+    sac = config.agent_config("sac", 1.0)  # 16 x 32768 / 4096 = 128 gradient steps per iteration
+    assert sac.gradient_steps_per_iteration == 128 and sac.update_to_data_ratio == pytest.approx(128 / 32768)
+    line = replay_figures(sac, 20_000.0)
+    assert "replay ratio 16" in line and "128 gradient steps per iteration" in line and f"{128 * sac.num_iterations:,} in all" in line
+    assert "78 per second" in line  # 20,000 env steps/s x 1/256
+    assert replay_figures(config.agent_config("ppo", 1.0)) == "-"
+    with pytest.raises(ConfigError, match="replay_ratio_factors"):
+        dataclasses.replace(config, replay_ratio_factors=(4.0,))
 
 
 def test_anova_and_tukey_on_known_groups():

@@ -12,7 +12,7 @@ from mjx_dex import normalization
 from mjx_dex.agents.gae import compute_gae
 from mjx_dex.agents.acting import Transition
 from mjx_dex.agents.curiosity import CuriosityState
-from mjx_dex.agents.ppo import PPO, PPOConfig
+from mjx_dex.agents.ppo import PPO, PPOConfig, train
 from mjx_dex.config import ConfigError
 from mjx_dex.experiments.comparison import agent_variant
 from toy_tasks import PointReach
@@ -128,7 +128,7 @@ def test_dynamics_nll_falls_and_r_unc_is_larger_on_unfamiliar_transitions():
     rollout = Transition(obs=mixed[0], action=mixed[1], next_obs=mixed[2], reward=None, task_rewards=None,
                          termination=None, episode_end=None, metrics=None, extras=None)  # fmt: skip
     curiosity = CuriosityState(params, None, jnp.zeros(128), normalization.init_statistics(jnp.zeros(())))
-    r_unc, raw, curiosity = agent._curiosity_rewards(curiosity, stats, rollout)
+    r_unc, raw, curiosity = agent._curiosity_rewards(curiosity, stats, rollout, jnp.ones((4, 128)))
     assert abs(float(jnp.mean(r_unc))) < 1e-4 * float(jnp.std(r_unc))
     assert float(jnp.mean(r_unc[2:])) > 0.0 > float(jnp.max(r_unc[:2]))
     np.testing.assert_allclose(r_unc * jnp.std(raw) / jnp.std(r_unc), raw - jnp.mean(raw), rtol=1e-4, atol=1e-3)
@@ -141,7 +141,11 @@ def test_agent_variants_differ_only_in_rewards_and_critics():
     assert variants["ppo"].reward_components == ("reward",) and not variants["ppo"].curiosity
     assert variants["single_composite"].value_heads == ("composite",) and variants["single_composite"].curiosity
     assert variants["multi_critic"].value_heads == ("ext", "hand", "unc")
-    fields = ("reward_components", "reward_coefficients", "multi_critic", "component_discounts", "component_episodic")
+    assert variants["single_composite"].normalize_reward_components and variants["multi_critic"].normalize_reward_components
+    # both curious arms treat unc alike: episodic, as the single critic's composite return must be
+    assert variants["multi_critic"].component_episodic == (True, True, True)
+    fields = ("reward_components", "reward_coefficients", "multi_critic", "component_discounts", "component_episodic",
+              "normalize_reward_components")  # fmt: skip
     strip = lambda c: dataclasses.replace(c, **{f: getattr(base, f) for f in fields})
     assert strip(variants["ppo"]) == strip(variants["multi_critic"]) == strip(variants["single_composite"]) == base
     with pytest.raises(ConfigError, match="agent"):
@@ -164,3 +168,61 @@ def test_a_non_finite_nll_gets_zero_curiosity_reward_and_stays_out_of_the_batch_
     centred = np.asarray(rewards) * np.sqrt(float(updated.return_stats.sum_squared_deviations / updated.return_stats.count) + 1e-8)
     np.testing.assert_allclose(centred, [[-2.0, 0.0], [0.0, 2.0]], rtol=1e-5, atol=1e-6)
     assert not np.allclose(np.asarray(rewards), np.asarray(clean_rewards))
+
+
+SHARE_CONFIG = PPOConfig(num_envs=8, unroll_length=8, num_iterations=3, num_minibatches=2, num_epochs=2, num_eval_envs=8,
+                         policy_hidden_sizes=(16,), value_hidden_sizes=(16,), dynamics_hidden_sizes=(16,),
+                         reward_components=("reward", "distance", "unc"), reward_coefficients=(1.0, 0.0, 1.0),
+                         multi_critic=True, normalize_reward_components=True)  # fmt: skip
+
+
+@pytest.mark.parametrize("normalize", [True, False])
+def test_beta_sets_the_share_of_each_head_in_the_combined_advantage(normalize):
+    config = dataclasses.replace(SHARE_CONFIG, normalize_head_advantages=normalize, normalize_reward_components=normalize)
+    _, metrics = jax.jit(lambda key: train(config, PointReach(), key, 10))(jax.random.PRNGKey(0))
+    share = {h: np.asarray(metrics[f"train/advantage_share/{h}"]) for h in config.value_heads}
+    np.testing.assert_allclose(share["reward"] + share["distance"] + share["unc"], 1.0, rtol=1e-4)
+    np.testing.assert_allclose(share["distance"], 0.0, atol=1e-6)  # beta 0
+    assert all(np.all(np.asarray(metrics[f"train/advantage_std/{h}"]) > 0) for h in config.value_heads)
+    if normalize:
+        assert np.all((0.3 <= share["unc"]) & (share["unc"] <= 0.7)), share["unc"]
+    else:  # raw rewards and advantages: the curiosity's normalised r_unc is drowned by the task reward
+        assert np.all(share["unc"] < 0.3), share["unc"]
+
+
+def test_separate_value_networks_hold_disjoint_parameters():
+    agent = PPO(SHARE_CONFIG, PointReach(), 10)
+    obs = {"state": jnp.ones((4, 2)), "privileged_state": jnp.ones((4, 2))}
+    params = agent.value_net.init(jax.random.PRNGKey(0), obs["privileged_state"][0])
+    assert set(params["params"]) == {"head_reward", "head_distance", "head_unc"}
+    for i, head in enumerate(SHARE_CONFIG.value_heads):
+        grads = jax.grad(lambda p: jnp.sum(agent.value_net.apply(p, obs["privileged_state"])[:, i]))(params)["params"]
+        for other, tree in grads.items():
+            touched = any(bool(jnp.any(g != 0)) for g in jax.tree.leaves(tree))
+            assert touched == (other == f"head_{head}"), (head, other)
+    shared = PPO(dataclasses.replace(SHARE_CONFIG, shared_value_torso=True), PointReach(), 10)
+    assert "head_reward" not in shared.value_net.init(jax.random.PRNGKey(0), obs["privileged_state"][0])["params"]
+
+
+def test_a_diverged_transition_is_no_target_of_the_dynamics_model_and_earns_no_curiosity():
+    agent = PPO(SHARE_CONFIG, PointReach(), 10)
+    stats = normalization.init_statistics({"state": jnp.zeros(2), "privileged_state": jnp.zeros(2)})
+    obs, action, next_obs = _transitions(jax.random.PRNGKey(0), 8, shift=0.0)
+    params = agent.curiosity.net.init(jax.random.PRNGKey(1), obs["state"][0], action[0])
+    weight = jnp.array([1.0, 1.0, 0.0, 1.0, 1.0, 1.0, 0.0, 1.0])
+    garbage = jax.tree.map(lambda x: x.at[2].set(0.0).at[6].set(1e3), next_obs)  # a diverged step's next_obs
+    loss = lambda nxt, w: agent.dynamics_loss(params, stats, {"obs": obs, "action": action, "next_obs": nxt, "weight": w})
+    kept = weight > 0
+    subset = jax.tree.map(lambda x: x[kept], (obs, action, next_obs))
+    expected = jnp.mean(agent.dynamics_nll(params, stats, *subset))
+    np.testing.assert_allclose(loss(garbage, weight), expected, rtol=1e-6)
+    grad = lambda nxt: jax.grad(lambda p: agent.dynamics_loss(p, stats, {"obs": obs, "action": action, "next_obs": nxt,
+                                                                         "weight": weight}))(params)  # fmt: skip
+    for a, b in zip(jax.tree.leaves(grad(garbage)), jax.tree.leaves(grad(next_obs))):
+        np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-7)
+    rollout = Transition(obs=jax.tree.map(lambda x: x.reshape(2, 4, -1), obs), action=action.reshape(2, 4, -1),
+                         next_obs=jax.tree.map(lambda x: x.reshape(2, 4, -1), garbage), reward=None, task_rewards=None,
+                         termination=None, episode_end=None, metrics=None, extras=None)  # fmt: skip
+    curiosity = CuriosityState(params, None, jnp.zeros(4), normalization.init_statistics(jnp.zeros(())))
+    r_unc, _, _ = agent._curiosity_rewards(curiosity, stats, rollout, weight.reshape(2, 4))
+    assert float(r_unc[0, 2]) == 0.0 and float(r_unc[1, 2]) == 0.0 and bool(jnp.all(r_unc[weight.reshape(2, 4) > 0] != 0))

@@ -71,7 +71,8 @@ def test_multiple_named_heads_learn_their_own_rewards():
         reward_components=("reward", "distance"), reward_coefficients=(1.0, 0.5), multi_critic=True,
     )  # fmt: skip
     final_state, metrics = jax.jit(lambda key: train(config, PointReach(), key, EPISODE_LENGTH))(jax.random.PRNGKey(0))
-    assert jax.tree.leaves(final_state.params["value"])[-1].shape[-1] == 2
+    assert set(final_state.params["value"]["params"]) == {"head_reward", "head_distance"}  # one network per head
+    assert all(jax.tree.leaves(head)[-1].shape[-1] == 1 for head in final_state.params["value"]["params"].values())
     assert np.all(np.isfinite(metrics["loss/value_distance"])) and np.all(np.isfinite(metrics["loss/value_reward"]))
 
 

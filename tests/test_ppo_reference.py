@@ -5,7 +5,11 @@ the PCA encoder, and the single composite critic with curiosity, a 3-iteration r
 PointReach: every training metric of every iteration, the evaluation afterwards and
 every parameter. It was recorded at commit d2b9251 (before the split of
 ``mjx_dex/agents/ppo.py``); the refactored code reproduced it bit for bit on the
-developer's CPU. The comparison allows 1e-5 relative error, for other CPUs' float
+developer's CPU. Re-recorded for issue 20 (2026-12-21): the multi-critic run changed
+by design (one value network per head, each head's advantage standardised before the
+beta combination); plain PPO reproduced the old numbers within the tolerance, and the
+single composite critic differed only in float rounding (at most 2e-7 absolute, in
+the near-zero ``curiosity/r_unc_mean``) once the losses took transition weights. The comparison allows 1e-5 relative error, for other CPUs' float
 rounding; a change in what is computed (another key split, another op order in a
 loss) moves these numbers far more. Re-record after a deliberate change with
 ``python tests/test_ppo_reference.py``.
@@ -52,7 +56,7 @@ def test_ppo_reproduces_the_recorded_run(name):
         if section not in expected:
             continue
         added = ADDED_SINCE_RECORDED.get(section, {})
-        assert set(actual[section]) - set(added) == set(expected[section]), section
+        assert set(actual[section]) - (set(added) - set(expected[section])) == set(expected[section]), section
         for key, value in ((k, v) for k, v in added.items() if k in actual[section]):
             np.testing.assert_array_equal(np.asarray(actual[section][key]), value, err_msg=f"{section} {key}")
         for key, values in expected[section].items():

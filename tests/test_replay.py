@@ -87,13 +87,29 @@ def test_the_buffer_vmaps_over_seeds():
         (dict(batch_size=64, replay_capacity=32), "replay_capacity"),
         (dict(transitions_per_iteration=128, replay_capacity=100), "replay_capacity"),
         (dict(min_replay_size=2000), "min_replay_size"),
-        (dict(utd_ratio=1.25), "utd_ratio"),
-        (dict(utd_ratio=0.25), "utd_ratio"),
-        (dict(utd_ratio=0.0), "utd_ratio"),
+        (dict(replay_ratio=1.25), "replay_ratio"),
+        (dict(replay_ratio=0.25), "replay_ratio"),
+        (dict(replay_ratio=0.0), "replay_ratio"),
     ],
 )
 def test_check_sizes_refuses_inconsistent_sizes_naming_the_field(sizes, field):
-    arguments = dict(transitions_per_iteration=64, batch_size=32, replay_capacity=1024, min_replay_size=64, utd_ratio=2.0)
+    arguments = dict(transitions_per_iteration=64, batch_size=32, replay_capacity=1024, min_replay_size=64, replay_ratio=2.0)
     assert replay.check_sizes(**arguments) == 4
     with pytest.raises(ConfigError, match=f"'{field}'"):
         replay.check_sizes(**{**arguments, **sizes})
+
+
+def test_items_of_zero_weight_never_enter_the_buffer():
+    buffer = replay.init({"x": jnp.zeros(())}, 6)
+    items = {"x": jnp.arange(6.0).reshape(2, 3)}  # (time, envs)
+    buffer = replay.insert_rollout(buffer, items, jnp.array([[1.0, 0.0, 1.0], [1.0, 0.0, 1.0]]))
+    assert int(buffer.size) == 4 and int(buffer.position) == 4
+    np.testing.assert_array_equal(np.asarray(buffer.data["x"])[:4], [0.0, 2.0, 3.0, 5.0])
+    buffer = replay.insert_rollout(buffer, {"x": 10.0 + jnp.arange(4.0).reshape(2, 2)}, jnp.array([[0.0, 1.0], [1.0, 0.0]]))
+    assert int(buffer.size) == 6 and int(buffer.position) == 0
+    buffer = replay.insert_rollout(buffer, {"x": jnp.array([[20.0], [21.0]])}, jnp.ones((2, 1)))  # wraps around
+    assert int(buffer.size) == 6 and int(buffer.position) == 2
+    np.testing.assert_array_equal(np.asarray(buffer.data["x"]), [20.0, 21.0, 3.0, 5.0, 11.0, 12.0])
+    same = replay.insert_rollout(replay.init({"x": jnp.zeros(())}, 16), items, jnp.ones((2, 3)))
+    plain = replay.insert_rollout(replay.init({"x": jnp.zeros(())}, 16), items)
+    assert all(np.array_equal(a, b) for a, b in zip(jax.tree.leaves(same), jax.tree.leaves(plain)))

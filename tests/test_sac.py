@@ -21,7 +21,7 @@ CONFIG = SACConfig(
     batch_size=128,
     replay_capacity=8192,
     min_replay_size=256,  # two iterations of uniformly random actions
-    utd_ratio=8.0,  # 8 gradient steps per iteration
+    replay_ratio=8.0,  # 8 gradient steps per iteration
     actor_learning_rate=3e-3,
     critic_learning_rate=3e-3,
     alpha_learning_rate=3e-3,
@@ -192,8 +192,8 @@ def test_tanh_gaussian_log_prob_on_hand_computed_numbers():
         (dict(batch_size=512, replay_capacity=256), "replay_capacity"),
         (dict(replay_capacity=100), "replay_capacity"),  # less than one iteration's 128 transitions
         (dict(min_replay_size=10_000), "min_replay_size"),
-        (dict(utd_ratio=1.5), "utd_ratio"),  # 1.5 * 128 / 128 gradient steps
-        (dict(utd_ratio=0.5), "utd_ratio"),
+        (dict(replay_ratio=1.5), "replay_ratio"),  # 1.5 * 128 / 128 gradient steps
+        (dict(replay_ratio=0.5), "replay_ratio"),
         (dict(tau=0.0), "tau"),
         (dict(discount=1.5), "discount"),
         (dict(init_alpha=0.0), "init_alpha"),
@@ -218,8 +218,8 @@ class FaultyPointReach(PointReach):
         return next_state.replace(pipeline_state=position, obs=self._obs(position, state.info["goal"]))
 
 
-def test_diverging_environments_never_reach_the_replay_buffer_or_the_parameters():
-    config = dataclasses.replace(CONFIG, num_envs=8, num_iterations=6, min_replay_size=64, utd_ratio=2.0)
+def test_diverged_steps_never_enter_the_replay_buffer_and_never_reach_the_parameters():
+    config = dataclasses.replace(CONFIG, num_envs=8, num_iterations=6, min_replay_size=64, replay_ratio=2.0)
     agent = agents.make("sac", config, FaultyPointReach(), EPISODE_LENGTH)
     state = jax.jit(agent.init)(jax.random.PRNGKey(0))
     iterate = jax.jit(agent.iteration)
@@ -230,7 +230,7 @@ def test_diverging_environments_never_reach_the_replay_buffer_or_the_parameters(
         assert float(metrics["train/skipped_updates"]) == 0.0
     assert diverged > 0  # random warm-up actions push some points past 0.6
     size = int(state.buffer.size)
-    assert size == config.num_iterations * config.env_steps_per_iteration
+    assert size == config.num_iterations * config.env_steps_per_iteration - diverged  # a diverged step never enters
     for leaf in jax.tree.leaves(state.buffer.data):
         assert np.all(np.isfinite(np.asarray(leaf)[:size]))
     params = (state.policy_params, state.q_params, state.target_q_params, state.log_alpha, state.obs_stats)

@@ -29,8 +29,10 @@ class Transition(NamedTuple):
     """One environment step of a rollout, time-major after ``lax.scan``.
 
     ``next_obs`` is the observation the step reached (before any automatic reset);
-    ``termination`` is 1 where the episode ended other than by time-out, so a learner
-    bootstraps through truncations; ``episode_end`` is 1 at every episode end;
+    ``termination`` is 1 where the episode ended other than by time-out or divergence,
+    so a learner bootstraps through truncations; ``episode_end`` is 1 at every episode
+    end; a step whose simulation diverged (``metrics["diverged"]``) ends its episode as
+    a truncation that carries no transition (``transition_weights``);
     ``task_rewards`` is the task's ``info["rewards"]`` (its reward components);
     ``extras`` is what the policy returned beside the action (log-probabilities, a
     discrete action index, ...).
@@ -78,13 +80,14 @@ def rollout(env: Env, policy_step: PolicyStep, env_state: State, rng: jax.Array,
         action, extras = policy_step(state.obs, action_rng)
         next_state = env.step(state, action)
         truncation = next_state.info["truncation"]
+        diverged = next_state.metrics["diverged"]
         transition = Transition(
             obs={k: state.obs[k] for k in obs_keys},
             next_obs={k: next_state.info["final_obs"][k] for k in obs_keys},
             action=action,
             reward=next_state.reward,
             task_rewards=dict(next_state.info.get("rewards", {})),
-            termination=next_state.done * (1.0 - truncation),
+            termination=next_state.done * (1.0 - truncation) * (1.0 - diverged),
             episode_end=next_state.done,
             metrics=next_state.metrics,
             extras=extras,
@@ -140,6 +143,18 @@ def evaluate_policy(eval_env: Env, policy, num_envs: int, key: jax.Array, episod
     final_metrics, steps = _run_episodes(eval_env, policy, state, episode_length, None, record=True)
     episode = jax.tree.map(lambda first, rest: jnp.concatenate([first[None], rest]), _first_env(state), steps)
     return {**{f"eval/{k}": jnp.mean(v) for k, v in final_metrics.items()}, EPISODE_KEY: episode}
+
+
+def transition_weights(rollout: Transition) -> jax.Array:
+    """1 for a step that is a transition of the task, 0 where the simulation diverged.
+
+    A diverged step (``wrappers.DivergenceGuard``) has zeroed rewards and observations
+    and its own physics is meaningless: a learner gives it no weight in any loss or
+    target, stores it in no replay buffer and fits no model to it, and the step before
+    it bootstraps as at a truncation. Ending an episode by blowing up the physics then
+    neither pays nor costs anything.
+    """
+    return 1.0 - rollout.metrics["diverged"]
 
 
 def episode_end_means(metrics: dict, episode_end: jax.Array) -> dict:

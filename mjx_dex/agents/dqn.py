@@ -18,16 +18,19 @@ An iteration (``DQN.iteration``, pure and jittable) is:
 3. once the buffer holds ``min_replay_size`` transitions, ``lax.scan`` over
    ``gradient_steps_per_iteration`` gradient steps on uniformly sampled batches,
    minimising the Huber loss to the double-DQN target (``double_q_loss``);
-4. the target network update (``target_update``):
+4. the target network update (``target_update``), inside the gradient steps:
    ``"periodic"``: a copy of the online network after every ``target_update_period``-th
-   iteration (the hard update of [mnih2015dqn], counted in iterations: the iteration
-   numbers i with (i + 1) % target_update_period == 0);
+   gradient step of the run (the hard update of [mnih2015dqn], counted as there in
+   parameter updates: ``DQNState.gradient_steps``, not in iterations, so the period
+   means the same at any replay ratio and env count);
    ``"polyak"``: theta_bar <- tau theta + (1 - tau) theta_bar after every gradient step.
 
 Definitions and choices:
 
-- ``utd_ratio`` is gradient steps x batch_size / (num_envs x unroll_length), as in
-  SAC; the config refuses a ratio that does not give a whole number of steps.
+- ``replay_ratio`` is gradient steps x batch_size / (num_envs x unroll_length), as in
+  SAC; the config refuses a ratio that does not give a whole number of steps. The
+  update-to-data ratio (gradient steps per env step) is ``replay_ratio / batch_size``
+  (``DQNConfig.update_to_data_ratio``).
 - Epsilon decays linearly from ``epsilon_start`` to ``epsilon_end`` over the first
   ``epsilon_decay_steps`` environment steps (all environments' steps, counted from
   the start of the run, random warm-up included); it is held constant within an
@@ -85,10 +88,11 @@ class DQNConfig:
     min_replay_size: int = 8192
     """Learning starts: until the buffer holds this many transitions, actions are uniformly
     random and no gradient step is taken."""
-    utd_ratio: float = 4.0
-    """Update-to-data ratio: gradient steps x batch_size / transitions collected per
-    iteration; the gradient steps per iteration, utd_ratio * num_envs * unroll_length /
-    batch_size, must be a positive integer."""
+    replay_ratio: float = 4.0
+    """Sampled transitions per collected one: gradient steps x batch_size / transitions
+    collected per iteration; the gradient steps per iteration, replay_ratio * num_envs *
+    unroll_length / batch_size, must be a positive integer. Not the update-to-data ratio
+    (gradient steps per env step: ``update_to_data_ratio``)."""
     # optimisation
     learning_rate: float = 3e-4
     """Adam step size of the Q network."""
@@ -97,10 +101,12 @@ class DQNConfig:
     huber_delta: float = 1.0
     """The TD error's Huber loss is quadratic within +-huber_delta, linear beyond."""
     target_update: Literal["periodic", "polyak"] = "periodic"
-    """"periodic": copy the online network every target_update_period iterations;
+    """"periodic": copy the online network every target_update_period gradient steps;
     "polyak": average it in with step tau after every gradient step."""
-    target_update_period: int = 10
-    """Iterations between target copies (target_update = "periodic")."""
+    target_update_period: int = 1000
+    """Gradient steps between target copies (target_update = "periodic"). [mnih2015dqn]
+    copies every 10,000 updates over 12.5M updates; 1000 keeps about the same share of
+    a run in the few thousand updates a GPU-sized comparison takes."""
     tau: float = 0.005
     """Polyak step per gradient step (target_update = "polyak")."""
     reward_scaling: float = 1.0
@@ -148,16 +154,21 @@ class DQNConfig:
 
     @property
     def gradient_steps_per_iteration(self) -> int:
-        """utd_ratio * num_envs * unroll_length / batch_size, validated by ``replay.check_sizes``."""
+        """replay_ratio * num_envs * unroll_length / batch_size, validated by ``replay.check_sizes``."""
         return replay.check_sizes(
-            self.env_steps_per_iteration, self.batch_size, self.replay_capacity, self.min_replay_size, self.utd_ratio
+            self.env_steps_per_iteration, self.batch_size, self.replay_capacity, self.min_replay_size, self.replay_ratio
         )
+
+    @property
+    def update_to_data_ratio(self) -> float:
+        """Gradient steps per environment step (the literature's UTD ratio)."""
+        return replay.update_to_data_ratio(self.gradient_steps_per_iteration, self.env_steps_per_iteration)
 
     def smoke(self) -> "DQNConfig":
         """This config at a size that runs in seconds on a CPU (tests, CI)."""
         return dataclasses.replace(
             self, num_envs=4, unroll_length=4, num_iterations=2, num_eval_envs=4, batch_size=16, replay_capacity=64,
-            min_replay_size=16, utd_ratio=2.0, target_update_period=1, epsilon_decay_steps=32, hidden_sizes=(16,),
+            min_replay_size=16, replay_ratio=2.0, target_update_period=1, epsilon_decay_steps=32, hidden_sizes=(16,),
         )  # fmt: skip
 
 
@@ -173,6 +184,8 @@ class DQNState:
     env_state: State
     rng: jax.Array
     iteration: jax.Array
+    gradient_steps: jax.Array
+    """Gradient steps taken so far (the clock of the periodic target copy)."""
 
 
 def double_q_loss(q, action_index, next_online_q, next_target_q, reward, termination, discount, huber_delta):
@@ -291,6 +304,7 @@ class DQN:
             env_state=env_state,
             rng=rng,
             iteration=jnp.zeros((), jnp.int32),
+            gradient_steps=jnp.zeros((), jnp.int32),
         )
 
     def epsilon(self, state: DQNState) -> jax.Array:
@@ -302,7 +316,7 @@ class DQN:
 
     def _gradient_step(self, obs_stats, buffer, carry, key):
         cfg = self.config
-        q_params, target_q_params, opt_state = carry
+        q_params, target_q_params, opt_state, gradient_steps = carry
         batch = replay.sample(buffer, key, cfg.batch_size)
         next_online_q = self._q(q_params, obs_stats, batch["next_obs"])
         next_target_q = self._q(target_q_params, obs_stats, batch["next_obs"])
@@ -315,10 +329,14 @@ class DQN:
 
         (loss, (chosen, target)), grads = jax.value_and_grad(loss_fn, has_aux=True)(q_params)
         q_params, opt_state, skipped = guarded_update(self.optimizer, grads, opt_state, q_params)
+        gradient_steps = gradient_steps + 1
         if cfg.target_update == "polyak":
             target_q_params = optax.incremental_update(q_params, target_q_params, cfg.tau)
+        else:
+            copy = gradient_steps % cfg.target_update_period == 0
+            target_q_params = jax.tree.map(lambda q, t: jnp.where(copy, q, t), q_params, target_q_params)
         metrics = {"loss/q": loss, "q/mean": jnp.mean(chosen), "q/target": jnp.mean(target), "train/skipped_updates": skipped}
-        return (q_params, target_q_params, opt_state), metrics
+        return (q_params, target_q_params, opt_state, gradient_steps), metrics
 
     def iteration(self, state: DQNState) -> tuple[DQNState, dict]:
         """One training iteration (module docstring); jit this."""
@@ -340,7 +358,7 @@ class DQN:
             "reward": rollout.reward,
             "termination": rollout.termination,
         }
-        buffer = replay.insert_rollout(state.buffer, items)
+        buffer = replay.insert_rollout(state.buffer, items, acting.transition_weights(rollout))  # no diverged step
         obs_stats = state.obs_stats
         if cfg.normalize_observations:
             obs_stats = normalization.update_statistics(obs_stats, rollout.obs, batch_ndim=2)
@@ -348,14 +366,12 @@ class DQN:
         keys = jax.random.split(update_rng, self.gradient_steps)
 
         learning = buffer.size >= cfg.min_replay_size
-        carry = (state.q_params, state.target_q_params, state.opt_state)
-        (q_params, target_q_params, opt_state), metrics = replay.scan_updates_when(
+        carry = (state.q_params, state.target_q_params, state.opt_state, state.gradient_steps)
+        (q_params, target_q_params, opt_state, gradient_steps), metrics = replay.scan_updates_when(
             learning, lambda c, k: self._gradient_step(obs_stats, buffer, c, k), carry, keys
         )
         metrics["train/skipped_updates"] = jnp.round(metrics["train/skipped_updates"] * self.gradient_steps)  # a count
-        if cfg.target_update == "periodic":
-            copy = (state.iteration + 1) % cfg.target_update_period == 0
-            target_q_params = jax.tree.map(lambda q, t: jnp.where(copy, q, t), q_params, target_q_params)
+        metrics["train/gradient_steps"] = gradient_steps.astype(jnp.float32)
 
         metrics.update(acting.rollout_metrics(rollout))
         metrics["epsilon"] = epsilon
@@ -371,6 +387,7 @@ class DQN:
             env_state=env_state,
             rng=rng,
             iteration=state.iteration + 1,
+            gradient_steps=gradient_steps,
         )
         return new_state, metrics
 

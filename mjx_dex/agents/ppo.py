@@ -51,10 +51,11 @@ from flax import struct
 
 from mjx_dex import normalization, pca
 from mjx_dex.agents import acting
+from mjx_dex.agents import reward_scale as scaling
 from mjx_dex.agents.updates import guarded_update
 from mjx_dex.agents.curiosity import Curiosity, CuriosityState
 from mjx_dex.agents.gae import compute_gae
-from mjx_dex.agents.ppo_losses import gaussian_entropy, gaussian_log_prob, ppo_loss
+from mjx_dex.agents.ppo_losses import gaussian_entropy, gaussian_log_prob, ppo_loss, weighted_mean
 from mjx_dex.config import check
 from mjx_dex.models.networks import GaussianPolicy, SeparateValueHeads, ValueHeads
 
@@ -94,8 +95,10 @@ class PPOConfig:
     init_action_std: float = 0.5
     policy_obs_key: str = "state"
     value_obs_key: str = "privileged_state"
-    shared_value_torso: bool = True
-    """Value heads share one torso (True) or each has its own MLP."""
+    shared_value_torso: bool = False
+    """With several value heads (``multi_critic``): one shared torso (True) or a separate
+    MLP per head (False, [tams2018inhand]'s separately trained value functions). A
+    single head is one MLP either way."""
     # rewards and critics ([tams2018inhand])
     reward_components: tuple[str, ...] = ("reward",)
     """"reward" (task composite), a task component of info["rewards"] ("ext", "hand"), or "unc" (curiosity)."""
@@ -107,6 +110,13 @@ class PPOConfig:
     """Discount of each component's head with multi_critic; empty: all use `discount`."""
     component_episodic: tuple[bool, ...] = ()
     """Whether each component's return stops at episode ends; empty: "unc" non-episodic, others episodic."""
+    normalize_reward_components: bool = False
+    """Divide each reward component other than "unc" (already normalised by the curiosity)
+    by the running std of its own discounted return before beta weighs it
+    (``mjx_dex.agents.reward_scale``), so that beta sets the streams' weights."""
+    normalize_head_advantages: bool = True
+    """With ``multi_critic``: standardise each head's advantage over the iteration's batch
+    before the beta combination, A = sum_h beta_h (A_h - mean A_h) / std A_h (docs/agents/ppo.md)."""
     # curiosity (used when "unc" is a reward component)
     curiosity_obs_key: str = "state"
     """Observation whose change the dynamics model predicts."""
@@ -205,6 +215,7 @@ class TrainState:
     rng: jax.Array
     iteration: jax.Array
     curiosity: CuriosityState | None = None
+    reward_scale: scaling.RewardScaleState | None = None
 
 
 class PPO:
@@ -235,7 +246,7 @@ class PPO:
         self.policy_net = GaussianPolicy(
             config.policy_hidden_sizes, self.train_env.action_size, config.activation, config.init_action_std
         )
-        value_type = ValueHeads if config.shared_value_torso else SeparateValueHeads
+        value_type = ValueHeads if config.shared_value_torso or len(config.value_heads) == 1 else SeparateValueHeads
         self.value_net = value_type(config.value_hidden_sizes, config.value_heads, config.activation)
         self.optimizer = optax.chain(optax.clip_by_global_norm(config.max_grad_norm), optax.adam(config.learning_rate))
         self._obs_keys = tuple(sorted({k for _, k in keys}))
@@ -249,6 +260,12 @@ class PPO:
             self._head_coefficients = jnp.ones(1, jnp.float32)
             self._head_discounts = jnp.array([config.discount], jnp.float32)
             self._head_episodic = jnp.ones(1, jnp.float32)
+        # the streams reward_scale normalises (every component but "unc"), their discounts and episodic flags
+        self._scaled_streams = [i for i, c in enumerate(components) if c != "unc"]
+        episodic = config.component_episodic or [c != "unc" for c in components]
+        discounts = config.component_discounts if config.multi_critic and config.component_discounts else (config.discount,) * len(components)
+        self._stream_discounts = jnp.array([discounts[i] for i in self._scaled_streams], jnp.float32)
+        self._stream_episodic = jnp.array([float(episodic[i]) for i in self._scaled_streams], jnp.float32)
         self.curiosity = None
         if config.curiosity:
             self.curiosity = Curiosity(
@@ -306,12 +323,20 @@ class PPO:
         next_state = self._normalize(obs_stats, next_obs, encoder)[key]
         return self.curiosity.nll(dynamics_params, state, action, next_state)
 
+    def dynamics_loss(self, dynamics_params, obs_stats, minibatch: dict, encoder=None):
+        """[tams2018inhand] eq. (3): the mean NLL of a minibatch, weighted by ``minibatch["weight"]``
+        (a diverged step's ``next_obs`` is no state the model should predict)."""
+        nll = self.dynamics_nll(dynamics_params, obs_stats, minibatch["obs"], minibatch["action"], minibatch["next_obs"], encoder)
+        return weighted_mean(nll, minibatch["weight"])
+
     def per_env(self, state: TrainState):
         """The environment state and the curiosity's per-env running return carry the env axis."""
         flags = jax.tree.map(lambda _: False, state)
         flags = flags.replace(env_state=jax.tree.map(lambda _: True, state.env_state))
         if state.curiosity is not None:
             flags = flags.replace(curiosity=flags.curiosity.replace(running_return=True))
+        if state.reward_scale is not None:
+            flags = flags.replace(reward_scale=flags.reward_scale.replace(running_return=True))
         return flags
 
     # -- training -----------------------------------------------------------------
@@ -349,7 +374,8 @@ class PPO:
                 dynamics_rng, example[self.config.curiosity_obs_key], self.train_env.action_size, self.config.num_envs
             )
         opt_state = self.optimizer.init(params)
-        return TrainState(params, opt_state, obs_stats, env_state, rng, jnp.zeros((), jnp.int32), curiosity)
+        scale = scaling.init(self.config.num_envs, len(self._scaled_streams)) if self.config.normalize_reward_components else None
+        return TrainState(params, opt_state, obs_stats, env_state, rng, jnp.zeros((), jnp.int32), curiosity, scale)
 
     def component_rewards(self, rollout: acting.Transition) -> jax.Array:
         """Reward components of each transition, (..., num_components); "unc" is filled in later."""
@@ -375,15 +401,17 @@ class PPO:
 
         return acting.rollout(self.train_env, policy_step, env_state, rng, self.config.unroll_length, self._obs_keys)
 
-    def _curiosity_rewards(self, curiosity: CuriosityState, obs_stats, rollout: acting.Transition, encoder=None):
-        """Normalised r_unc of every transition, the raw NLL, and the updated statistics."""
+    def _curiosity_rewards(self, curiosity: CuriosityState, obs_stats, rollout: acting.Transition, weights, encoder=None):
+        """Normalised r_unc of every transition, the raw NLL, and the updated statistics; a step
+        of weight 0 (diverged: its next_obs is no state) counts as a non-finite NLL (r_unc = 0)."""
         raw = self.dynamics_nll(curiosity.params, obs_stats, rollout.obs, rollout.action, rollout.next_obs, encoder)
-        normalised, curiosity = self.curiosity.rewards(curiosity, raw)
+        normalised, curiosity = self.curiosity.rewards(curiosity, jnp.where(weights > 0, raw, jnp.nan))
         return normalised, raw, curiosity
 
-    def advantages(self, params, obs_stats, rollout: acting.Transition, last_obs, head_rewards):
+    def advantages(self, params, obs_stats, rollout: acting.Transition, last_obs, head_rewards, weights=None):
         """Per-head GAE; episodic heads bootstrap from the state each step reached, others
-        from the next state of the stream and ignore episode ends."""
+        from the next state of the stream and ignore episode ends. A step of weight 0 (a
+        diverged one) has advantage 0 and cuts every head's trace (``compute_gae``)."""
         last_obs = {k: last_obs[k] for k in rollout.obs}
         obs_stream = jax.tree.map(lambda seq, last: jnp.concatenate([seq, last[None]]), rollout.obs, last_obs)
         stream_values = self.values(params, obs_stats, obs_stream)
@@ -396,9 +424,11 @@ class PPO:
             values,
             bootstrap,
             rollout.termination[..., None] * episodic,
-            rollout.episode_end[..., None] * episodic,
+            jnp.maximum(rollout.episode_end[..., None] * episodic, 1.0 - weights[..., None]) if weights is not None
+            else rollout.episode_end[..., None] * episodic,
             self._head_discounts,
             self.config.gae_lambda,
+            None if weights is None else weights[..., None],
         )
 
     def _loss(self, params, obs_stats, batch):
@@ -410,7 +440,7 @@ class PPO:
         return ppo_loss(
             log_prob, batch["log_prob"], batch["advantage"], values, batch["value_target"], entropy,
             clip_epsilon=cfg.clip_epsilon, value_loss_coef=cfg.value_loss_coef, entropy_cost=cfg.entropy_cost,
-            normalize_advantages=cfg.normalize_advantages, value_heads=cfg.value_heads,
+            normalize_advantages=cfg.normalize_advantages, value_heads=cfg.value_heads, weights=batch["weight"],
         )  # fmt: skip
 
     def iteration(self, ts: TrainState) -> tuple[TrainState, dict]:
@@ -422,10 +452,11 @@ class PPO:
         encoder = ts.params.get("obs_encoder")
 
         metrics = {}
+        weights = acting.transition_weights(rollout)
         component_rewards = self.component_rewards(rollout)
         curiosity = ts.curiosity
         if cfg.curiosity:
-            unc, raw_unc, curiosity = self._curiosity_rewards(curiosity, obs_stats, rollout, encoder)
+            unc, raw_unc, curiosity = self._curiosity_rewards(curiosity, obs_stats, rollout, weights, encoder)
             index = cfg.reward_components.index("unc")
             component_rewards = component_rewards.at[..., index].set(unc * cfg.reward_scaling)
             metrics.update({
@@ -433,17 +464,26 @@ class PPO:
                 "curiosity/nll_mean": jnp.mean(jnp.where(jnp.isfinite(raw_unc), raw_unc, 0.0)),
                 "train/nonfinite_curiosity": jnp.sum(~jnp.isfinite(raw_unc)).astype(jnp.float32),
             })  # fmt: skip
+        scale = ts.reward_scale
+        if cfg.normalize_reward_components:
+            streams = self._scaled_streams
+            scaled, scale = scaling.scale_rewards(scale, component_rewards[..., streams], rollout.episode_end, weights,
+                                                  self._stream_discounts, self._stream_episodic)  # fmt: skip
+            component_rewards = component_rewards.at[..., streams].set(scaled)
         if cfg.multi_critic:
             head_rewards = component_rewards
         else:
             head_rewards = jnp.sum(component_rewards * self._component_coefficients, axis=-1, keepdims=True)
-        advantages, value_targets = self.advantages(ts.params, obs_stats, rollout, env_state.obs, head_rewards)
+        advantages, value_targets = self.advantages(ts.params, obs_stats, rollout, env_state.obs, head_rewards, weights)
+        advantage, advantage_metrics = self.combine_advantages(advantages, weights)
+        metrics.update(advantage_metrics)
         data = {
             "obs": rollout.obs,
             "raw_action": rollout.extras["raw_action"],
             "log_prob": rollout.extras["log_prob"],
-            "advantage": jnp.sum(advantages * self._head_coefficients, axis=-1),
+            "advantage": advantage,
             "value_target": value_targets,
+            "weight": weights,
         }
         if cfg.curiosity:
             data.update({"action": rollout.action, "next_obs": rollout.next_obs})
@@ -456,9 +496,7 @@ class PPO:
             params, opt_state, skipped = guarded_update(self.optimizer, grads, opt_state, params)
             loss_metrics = {**loss_metrics, "train/skipped_updates": skipped}
             if cfg.curiosity:
-                dynamics_loss = lambda p: jnp.mean(self.dynamics_nll(
-                    p, obs_stats, minibatch["obs"], minibatch["action"], minibatch["next_obs"], params.get("obs_encoder")
-                ))  # fmt: skip
+                dynamics_loss = lambda p: self.dynamics_loss(p, obs_stats, minibatch, params.get("obs_encoder"))
                 curiosity, loss = self.curiosity.update(curiosity, dynamics_loss)
                 loss_metrics = {**loss_metrics, "loss/dynamics_nll": loss}
             return (params, opt_state, curiosity), loss_metrics
@@ -482,8 +520,32 @@ class PPO:
         if cfg.normalize_observations:
             encoded = self._encode(encoder, rollout.obs)
             next_obs_stats = normalization.update_statistics(obs_stats, encoded, batch_ndim=2)
-        new_state = TrainState(params, opt_state, next_obs_stats, env_state, rng, ts.iteration + 1, curiosity)
+        new_state = TrainState(params, opt_state, next_obs_stats, env_state, rng, ts.iteration + 1, curiosity, scale)
         return new_state, metrics
+
+    def combine_advantages(self, advantages: jax.Array, weights: jax.Array) -> tuple[jax.Array, dict]:
+        """The policy's advantage A = sum_h beta_h A~_h of the per-head advantages (time, envs,
+        heads), A~_h = A_h standardised over the batch with ``multi_critic`` and
+        ``normalize_head_advantages`` (else A_h), and per head: ``train/advantage_std/HEAD``,
+        the std of A_h, and ``train/advantage_share/HEAD`` = Cov(beta_h A~_h, A) / Var(A), the
+        head's share of the combined advantage's variance (the shares sum to 1)."""
+        cfg = self.config
+        mean = weighted_mean(advantages, weights, axis=(0, 1))
+        std = jnp.sqrt(weighted_mean(jnp.square(advantages - mean), weights, axis=(0, 1)))
+        heads = advantages
+        if cfg.multi_critic and cfg.normalize_head_advantages:
+            heads = (advantages - mean) / (std + 1e-8)
+        parts = heads * self._head_coefficients
+        combined = jnp.sum(parts, axis=-1)
+        centred_parts = parts - weighted_mean(parts, weights, axis=(0, 1))
+        centred = combined - weighted_mean(combined, weights)
+        covariance = weighted_mean(centred_parts * centred[..., None], weights, axis=(0, 1))
+        share = covariance / jnp.maximum(weighted_mean(jnp.square(centred), weights), 1e-12)
+        metrics = {}
+        for i, head in enumerate(cfg.value_heads):
+            metrics[f"train/advantage_std/{head}"] = std[i]
+            metrics[f"train/advantage_share/{head}"] = share[i]
+        return combined, metrics
 
     def evaluate(self, ts: TrainState, rng: jax.Array) -> dict:
         """Deterministic-policy episodes on ``num_eval_envs`` fresh environments (``acting.evaluate_policy``)."""

@@ -16,7 +16,9 @@ sees it (inside ``jax.vmap`` over seeds, the per-seed buffer):
   ``position, position + 1, ...`` modulo the capacity, overwriting the oldest items
   once the buffer is full. N larger than the capacity keeps the last ``capacity``
   items of the batch, as N single inserts would;
-- ``insert_rollout(buffer, items)``: ``insert`` of time-major (time, envs, ...) items;
+- ``insert_rollout(buffer, items, weights=None)``: ``insert`` of time-major (time, envs,
+  ...) items; where ``weights`` is given, only the items of weight 1 are written, in
+  order, and the others (diverged steps, ``acting.transition_weights``) never enter;
 - ``scan_updates_when(ready, update, carry, keys)``: one ``update`` per key under
   ``lax.scan`` if ``ready``, else the carry unchanged and zero metrics (learning starts);
 - ``sample(buffer, key, batch_size)``: ``batch_size`` items drawn uniformly, *with
@@ -72,9 +74,31 @@ def insert(buffer: ReplayBuffer, items) -> ReplayBuffer:
     return ReplayBuffer(data, position, size)
 
 
-def insert_rollout(buffer: ReplayBuffer, items) -> ReplayBuffer:
-    """Inserts time-major items (leading axes time, envs) as time * envs items."""
-    return insert(buffer, jax.tree.map(lambda x: x.reshape((-1, *x.shape[2:])), items))
+def insert_kept(buffer: ReplayBuffer, items, keep: jax.Array) -> ReplayBuffer:
+    """Writes, in order, the items of ``items`` (leading axis N <= capacity) where ``keep``
+    (N,) is true, after the last written one; the others are dropped (scattered out of
+    range), so the position and size advance by the number kept."""
+    slots = capacity(buffer)
+    count = jax.tree.leaves(items)[0].shape[0]
+    if count > slots:
+        raise ValueError(f"replay.insert_kept: {count} items exceed the capacity {slots}")
+    keep = keep.astype(bool)
+    offsets = jnp.cumsum(keep.astype(jnp.int32)) - 1
+    indices = jnp.where(keep, (buffer.position + offsets) % slots, slots)
+    data = jax.tree.map(lambda stored, new: stored.at[indices].set(new.astype(stored.dtype), mode="drop"), buffer.data, items)
+    kept = jnp.sum(keep.astype(jnp.int32))
+    position = ((buffer.position + kept) % slots).astype(jnp.int32)
+    size = jnp.minimum(buffer.size + kept, slots).astype(jnp.int32)
+    return ReplayBuffer(data, position, size)
+
+
+def insert_rollout(buffer: ReplayBuffer, items, weights: jax.Array | None = None) -> ReplayBuffer:
+    """Inserts time-major items (leading axes time, envs) as time * envs items; with
+    ``weights`` (time, envs), only those of weight > 0 (``insert_kept``)."""
+    flat = jax.tree.map(lambda x: x.reshape((-1, *x.shape[2:])), items)
+    if weights is None:
+        return insert(buffer, flat)
+    return insert_kept(buffer, flat, weights.reshape(-1) > 0)
 
 
 def scan_updates_when(ready: jax.Array, update, carry, keys: jax.Array):
@@ -100,14 +124,16 @@ def sample(buffer: ReplayBuffer, key: jax.Array, batch_size: int):
 
 
 def check_sizes(
-    transitions_per_iteration: int, batch_size: int, replay_capacity: int, min_replay_size: int, utd_ratio: float
+    transitions_per_iteration: int, batch_size: int, replay_capacity: int, min_replay_size: int, replay_ratio: float
 ) -> int:
     """Validates an off-policy agent's replay sizes; returns its gradient steps per iteration.
 
-    ``utd_ratio`` (update-to-data) is the number of sampled transitions per collected
-    one: gradient steps x ``batch_size`` / transitions collected per iteration, so an
-    iteration takes ``utd_ratio * transitions_per_iteration / batch_size`` gradient
-    steps, which must be a positive integer. Errors name the config field.
+    ``replay_ratio`` is the number of sampled transitions per collected one: gradient
+    steps x ``batch_size`` / transitions collected per iteration, so an iteration takes
+    ``replay_ratio * transitions_per_iteration / batch_size`` gradient steps, which must
+    be a positive integer. (The update-to-data ratio of the literature, gradient steps
+    per environment step, is ``replay_ratio / batch_size``: ``update_to_data_ratio``.)
+    Errors name the config field.
     """
     check(batch_size >= 1, "batch_size", f"must be >= 1, got {batch_size}")
     check(
@@ -126,13 +152,18 @@ def check_sizes(
         "min_replay_size",
         f"must be in [0, replay_capacity = {replay_capacity}], got {min_replay_size}",
     )
-    check(utd_ratio > 0, "utd_ratio", f"must be > 0, got {utd_ratio}")
-    steps = utd_ratio * transitions_per_iteration / batch_size
+    check(replay_ratio > 0, "replay_ratio", f"must be > 0, got {replay_ratio}")
+    steps = replay_ratio * transitions_per_iteration / batch_size
     whole = round(steps)
     check(
         whole >= 1 and math.isclose(steps, whole, rel_tol=1e-9, abs_tol=1e-9),
-        "utd_ratio",
-        f"utd_ratio * num_envs * unroll_length / batch_size = {utd_ratio} * {transitions_per_iteration} / {batch_size} "
+        "replay_ratio",
+        f"replay_ratio * num_envs * unroll_length / batch_size = {replay_ratio} * {transitions_per_iteration} / {batch_size} "
         f"= {steps:g} gradient steps per iteration; it must be a positive integer",
     )
     return int(whole)
+
+
+def update_to_data_ratio(gradient_steps_per_iteration: int, transitions_per_iteration: int) -> float:
+    """Gradient steps per environment step (the literature's UTD ratio)."""
+    return gradient_steps_per_iteration / transitions_per_iteration

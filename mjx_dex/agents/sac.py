@@ -17,9 +17,12 @@ An iteration (``SAC.iteration``, pure and jittable) is:
 
 Definitions and choices:
 
-- ``utd_ratio`` (update-to-data ratio) counts sampled transitions per collected
-  transition: gradient steps x batch_size / (num_envs x unroll_length). The config
-  refuses a ratio that does not give a whole number of gradient steps.
+- ``replay_ratio`` counts sampled transitions per collected transition: gradient
+  steps x batch_size / (num_envs x unroll_length). The config refuses a ratio that
+  does not give a whole number of gradient steps. The update-to-data ratio (gradient
+  steps per environment step) is ``replay_ratio / batch_size``
+  (``SACConfig.update_to_data_ratio``); massively parallel off-policy methods run at
+  replay ratios of 16-256 (docs/agents/sac.md).
 - Bootstrapping uses ``Transition.termination``: a time-out (truncation) still
   bootstraps from the state it reached (``next_obs`` is the pre-reset observation).
 - Observations are stored raw and normalised when used, with the current running
@@ -79,10 +82,11 @@ class SACConfig:
     min_replay_size: int = 8192
     """Learning starts: until the buffer holds this many transitions, actions are uniform
     in [-1, 1] and no gradient step is taken."""
-    utd_ratio: float = 16.0
-    """Update-to-data ratio: gradient steps x batch_size / transitions collected per
-    iteration; the gradient steps per iteration, utd_ratio * num_envs * unroll_length /
-    batch_size, must be a positive integer."""
+    replay_ratio: float = 16.0
+    """Sampled transitions per collected one: gradient steps x batch_size / transitions
+    collected per iteration; the gradient steps per iteration, replay_ratio * num_envs *
+    unroll_length / batch_size, must be a positive integer. Not the update-to-data ratio
+    (gradient steps per env step: ``update_to_data_ratio``)."""
     # optimisation
     actor_learning_rate: float = 3e-4
     """Adam step size of the actor."""
@@ -133,16 +137,21 @@ class SACConfig:
 
     @property
     def gradient_steps_per_iteration(self) -> int:
-        """utd_ratio * num_envs * unroll_length / batch_size, validated by ``replay.check_sizes``."""
+        """replay_ratio * num_envs * unroll_length / batch_size, validated by ``replay.check_sizes``."""
         return replay.check_sizes(
-            self.env_steps_per_iteration, self.batch_size, self.replay_capacity, self.min_replay_size, self.utd_ratio
+            self.env_steps_per_iteration, self.batch_size, self.replay_capacity, self.min_replay_size, self.replay_ratio
         )
+
+    @property
+    def update_to_data_ratio(self) -> float:
+        """Gradient steps per environment step (the literature's UTD ratio)."""
+        return replay.update_to_data_ratio(self.gradient_steps_per_iteration, self.env_steps_per_iteration)
 
     def smoke(self) -> "SACConfig":
         """This config at a size that runs in seconds on a CPU (tests, CI)."""
         return dataclasses.replace(
             self, num_envs=4, unroll_length=4, num_iterations=2, num_eval_envs=4, batch_size=16, replay_capacity=64,
-            min_replay_size=16, utd_ratio=2.0, policy_hidden_sizes=(16,), q_hidden_sizes=(16,),
+            min_replay_size=16, replay_ratio=2.0, policy_hidden_sizes=(16,), q_hidden_sizes=(16,),
         )  # fmt: skip
 
 
@@ -374,7 +383,7 @@ class SAC:
             "reward": rollout.reward,
             "termination": rollout.termination,
         }
-        buffer = replay.insert_rollout(state.buffer, items)
+        buffer = replay.insert_rollout(state.buffer, items, acting.transition_weights(rollout))  # no diverged step
         obs_stats = state.obs_stats
         if cfg.normalize_observations:
             obs_stats = normalization.update_statistics(obs_stats, rollout.obs, batch_ndim=2)
