@@ -125,3 +125,39 @@ class QEnsemble(nn.Module):
         return jnp.concatenate(
             [MLP(self.hidden_sizes, 1, self.activation, name=f"q_{i}")(x) for i in range(self.num_critics)], axis=-1
         )
+
+
+class ImageEncoder(nn.Module):
+    """A small convolutional encoder of single-channel images (..., H, W) to an embedding.
+
+    ``features`` 3 x 3 convolutions of stride 2 (padding "SAME"), each followed by the
+    activation, then a linear layer to ``embedding_size`` and a LayerNorm (keeps the
+    embedding's scale that of a normalised vector observation)."""
+
+    features: Sequence[int] = (16, 32)
+    embedding_size: int = 64
+    activation: str = "relu"
+
+    @nn.compact
+    def __call__(self, image: jax.Array) -> jax.Array:
+        act = ACTIVATIONS[self.activation]
+        batch_shape, (height, width) = image.shape[:-2], image.shape[-2:]
+        x = image.reshape((-1, height, width, 1))
+        for size in self.features:
+            x = act(nn.Conv(size, (3, 3), strides=(2, 2), padding="SAME", kernel_init=nn.initializers.orthogonal(jnp.sqrt(2.0)))(x))
+        x = nn.Dense(self.embedding_size, kernel_init=nn.initializers.orthogonal(1.0))(x.reshape((x.shape[0], -1)))
+        return nn.LayerNorm()(x).reshape((*batch_shape, self.embedding_size))
+
+
+class WithImage(nn.Module):
+    """``inner`` reading a vector observation with an image's embedding appended.
+
+    Input: ``{"vector": (..., n), "image": (..., H, W)}`` (``mjx_dex.agents.vision``); the
+    encoder is this network's own, trained by the loss ``inner``'s output enters."""
+
+    inner: nn.Module
+    encoder: ImageEncoder
+
+    @nn.compact
+    def __call__(self, obs: dict, *args):
+        return self.inner(jnp.concatenate([obs["vector"], self.encoder(obs["image"])], axis=-1), *args)

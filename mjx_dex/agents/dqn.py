@@ -58,8 +58,9 @@ from brax.envs.base import Env, State
 from flax import struct
 
 from mjx_dex import normalization
-from mjx_dex.agents import acting, replay
+from mjx_dex.agents import acting, replay, vision
 from mjx_dex.agents.updates import guarded_update
+from mjx_dex.agents.vision import ImageEncoderConfig
 from mjx_dex.config import ConfigError, check
 from mjx_dex.models.networks import MLP
 
@@ -127,6 +128,10 @@ class DQNConfig:
     """Activation of every hidden layer."""
     policy_obs_key: str = "state"
     """Observation the Q network reads (it is the policy)."""
+    image_obs_key: str = ""
+    """An (H, W) image observation the Q network also reads through a conv encoder
+    (``mjx_dex.agents.vision``); empty: none."""
+    image_encoder: ImageEncoderConfig = ImageEncoderConfig()
 
     def __post_init__(self):
         for name in ("num_envs", "unroll_length", "num_eval_envs", "target_update_period"):
@@ -169,6 +174,7 @@ class DQNConfig:
         return dataclasses.replace(
             self, num_envs=4, unroll_length=4, num_iterations=2, num_eval_envs=4, batch_size=16, replay_capacity=64,
             min_replay_size=16, replay_ratio=2.0, target_update_period=1, epsilon_decay_steps=32, hidden_sizes=(16,),
+            image_encoder=ImageEncoderConfig((4,), 8),
         )  # fmt: skip
 
 
@@ -240,9 +246,10 @@ class DQN:
         sizes = self.train_env.observation_size
         key = config.policy_obs_key
         check(key in sizes, "policy_obs_key", f"the task has no observation {key!r}; it has {sorted(sizes)}")
-        self.obs_keys = (key,)
+        vision.check_image_key(config.image_obs_key, sizes)
+        self.obs_keys = tuple(sorted({key, config.image_obs_key} - {""}))
         self.gradient_steps = config.gradient_steps_per_iteration
-        self.q_net = MLP(config.hidden_sizes, self.num_actions, config.activation)
+        self.q_net = vision.wrap(MLP(config.hidden_sizes, self.num_actions, config.activation), config.image_obs_key, config.image_encoder)
         # the learning rate lives in the optimiser state (inject_hyperparams), not in the compiled
         # iteration, so runs that differ only in it (a learning-rate sweep) share one program
         self.optimizer = optax.inject_hyperparams(optax.adam)(learning_rate=config.learning_rate)
@@ -253,7 +260,7 @@ class DQN:
         obs = {k: obs[k] for k in self.obs_keys}
         if self.config.normalize_observations:
             obs = normalization.normalize(obs_stats, obs)
-        return self.q_net.apply(q_params, obs[self.config.policy_obs_key])
+        return self.q_net.apply(q_params, vision.network_input(obs, self.config.policy_obs_key, self.config.image_obs_key))
 
     def policy(self, state: DQNState) -> dict:
         """What ``act`` needs: the online Q network's parameters and the observation statistics."""
@@ -289,7 +296,7 @@ class DQN:
         q_key, env_key, rng = jax.random.split(key, 3)
         env_state = self.train_env.reset(jax.random.split(env_key, self.config.num_envs))
         example_obs = {k: env_state.obs[k][0] for k in self.obs_keys}
-        q_params = self.q_net.init(q_key, example_obs[self.config.policy_obs_key])
+        q_params = self.q_net.init(q_key, vision.network_input(example_obs, self.config.policy_obs_key, self.config.image_obs_key))
         zero = jnp.zeros((), jnp.float32)
         example_item = {
             "obs": example_obs, "next_obs": example_obs, "action_index": jnp.zeros((), jnp.int32),

@@ -50,9 +50,10 @@ from brax.envs.base import Env, State
 from flax import struct
 
 from mjx_dex import normalization, pca
-from mjx_dex.agents import acting
+from mjx_dex.agents import acting, vision
 from mjx_dex.agents import reward_scale as scaling
 from mjx_dex.agents.updates import guarded_update
+from mjx_dex.agents.vision import ImageEncoderConfig
 from mjx_dex.agents.curiosity import Curiosity, CuriosityState
 from mjx_dex.agents.gae import compute_gae
 from mjx_dex.agents.ppo_losses import gaussian_entropy, gaussian_log_prob, ppo_loss, weighted_mean
@@ -95,6 +96,10 @@ class PPOConfig:
     init_action_std: float = 0.5
     policy_obs_key: str = "state"
     value_obs_key: str = "privileged_state"
+    image_obs_key: str = ""
+    """An (H, W) image observation every network also reads through its own conv encoder
+    (``mjx_dex.agents.vision``); empty: none."""
+    image_encoder: ImageEncoderConfig = ImageEncoderConfig()
     shared_value_torso: bool = False
     """With several value heads (``multi_critic``): one shared torso (True) or a separate
     MLP per head (False, [tams2018inhand]'s separately trained value functions). A
@@ -200,7 +205,7 @@ class PPOConfig:
         return dataclasses.replace(
             self, num_envs=8, unroll_length=4, num_iterations=2, num_minibatches=2, num_epochs=1,
             policy_hidden_sizes=(32,), value_hidden_sizes=(32,), dynamics_hidden_sizes=(32,), num_eval_envs=4,
-            pca_num_steps=10,
+            pca_num_steps=10, image_encoder=ImageEncoderConfig((4,), 8),
         )  # fmt: skip
 
 
@@ -233,6 +238,9 @@ class PPO:
             keys.append(("curiosity_obs_key", config.curiosity_obs_key))
         if config.pca_input_size:
             keys.append(("pca_obs_key", config.pca_obs_key))
+        vision.check_image_key(config.image_obs_key, sizes)
+        if config.image_obs_key:
+            keys.append(("image_obs_key", config.image_obs_key))
         for field, key in keys:
             check(key in sizes, field, f"the task has no observation {key!r}; it has {sorted(sizes)}")
         if config.pca_input_size:
@@ -243,11 +251,11 @@ class PPO:
                 f"{config.pca_input_size} exceeds the size of obs[{config.pca_obs_key!r}] ({size})",
             )
             sizes = {**sizes, config.pca_obs_key: (size - config.pca_input_size + config.pca_components,)}
-        self.policy_net = GaussianPolicy(
-            config.policy_hidden_sizes, self.train_env.action_size, config.activation, config.init_action_std
-        )
+        policy_net = GaussianPolicy(config.policy_hidden_sizes, self.train_env.action_size, config.activation, config.init_action_std)
+        self.policy_net = vision.wrap(policy_net, config.image_obs_key, config.image_encoder)
         value_type = ValueHeads if config.shared_value_torso or len(config.value_heads) == 1 else SeparateValueHeads
-        self.value_net = value_type(config.value_hidden_sizes, config.value_heads, config.activation)
+        value_net = value_type(config.value_hidden_sizes, config.value_heads, config.activation)
+        self.value_net = vision.wrap(value_net, config.image_obs_key, config.image_encoder)
         self.optimizer = optax.chain(optax.clip_by_global_norm(config.max_grad_norm), optax.adam(config.learning_rate))
         self._obs_keys = tuple(sorted({k for _, k in keys}))
         components = config.reward_components
@@ -291,12 +299,12 @@ class PPO:
     def policy_distribution(self, params, obs_stats, obs):
         """(mean, log_std) of the pre-tanh action for raw observations ``obs``."""
         features = self._normalize(obs_stats, obs, params.get("obs_encoder"))
-        return self.policy_net.apply(params["policy"], features[self.config.policy_obs_key])
+        return self.policy_net.apply(params["policy"], vision.network_input(features, self.config.policy_obs_key, self.config.image_obs_key))
 
     def values(self, params, obs_stats, obs):
         """Value of every head, shape (..., num_heads)."""
         features = self._normalize(obs_stats, obs, params.get("obs_encoder"))
-        return self.value_net.apply(params["value"], features[self.config.value_obs_key])
+        return self.value_net.apply(params["value"], vision.network_input(features, self.config.value_obs_key, self.config.image_obs_key))
 
     around_actions = None
     """A wrapper between the task and the agent's actions in the training env (``acting.make_envs``)."""
@@ -364,9 +372,10 @@ class PPO:
             params["obs_encoder"] = self.fit_obs_encoder(encoder_rng)
         example = self._encode(params.get("obs_encoder"), {k: env_state.obs[k][0] for k in self._obs_keys})
         obs_stats = normalization.init_statistics(example)
+        image_key = self.config.image_obs_key
         params.update({
-            "policy": self.policy_net.init(policy_rng, example[self.config.policy_obs_key]),
-            "value": self.value_net.init(value_rng, example[self.config.value_obs_key]),
+            "policy": self.policy_net.init(policy_rng, vision.network_input(example, self.config.policy_obs_key, image_key)),
+            "value": self.value_net.init(value_rng, vision.network_input(example, self.config.value_obs_key, image_key)),
         })  # fmt: skip
         curiosity = None
         if self.curiosity is not None:

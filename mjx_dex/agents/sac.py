@@ -52,8 +52,9 @@ from brax.envs.base import Env, State
 from flax import struct
 
 from mjx_dex import normalization
-from mjx_dex.agents import acting, replay
+from mjx_dex.agents import acting, replay, vision
 from mjx_dex.agents.updates import guarded_update
+from mjx_dex.agents.vision import ImageEncoderConfig
 from mjx_dex.config import check
 from mjx_dex.models.networks import QEnsemble, TanhGaussianPolicy
 
@@ -117,6 +118,10 @@ class SACConfig:
     """Observation the actor reads."""
     value_obs_key: str = "privileged_state"
     """Observation the critics read."""
+    image_obs_key: str = ""
+    """An (H, W) image observation the actor and the critics also read, each through its own
+    conv encoder (``mjx_dex.agents.vision``; the twin critics share theirs); empty: none."""
+    image_encoder: ImageEncoderConfig = ImageEncoderConfig()
 
     def __post_init__(self):
         for name in ("num_envs", "unroll_length", "num_eval_envs"):
@@ -152,6 +157,7 @@ class SACConfig:
         return dataclasses.replace(
             self, num_envs=4, unroll_length=4, num_iterations=2, num_eval_envs=4, batch_size=16, replay_capacity=64,
             min_replay_size=16, replay_ratio=2.0, policy_hidden_sizes=(16,), q_hidden_sizes=(16,),
+            image_encoder=ImageEncoderConfig((4,), 8),
         )  # fmt: skip
 
 
@@ -243,9 +249,11 @@ class SAC:
         self.action_size = self.train_env.action_size
         self.target_entropy = float(-self.action_size if config.target_entropy is None else config.target_entropy)
         self.gradient_steps = config.gradient_steps_per_iteration
-        self.obs_keys = tuple(sorted({config.policy_obs_key, config.value_obs_key}))
-        self.policy_net = TanhGaussianPolicy(config.policy_hidden_sizes, self.action_size, config.activation)
-        self.q_net = QEnsemble(config.q_hidden_sizes, 2, config.activation)
+        vision.check_image_key(config.image_obs_key, sizes)
+        self.obs_keys = tuple(sorted({config.policy_obs_key, config.value_obs_key, config.image_obs_key} - {""}))
+        policy_net = TanhGaussianPolicy(config.policy_hidden_sizes, self.action_size, config.activation)
+        self.policy_net = vision.wrap(policy_net, config.image_obs_key, config.image_encoder)
+        self.q_net = vision.wrap(QEnsemble(config.q_hidden_sizes, 2, config.activation), config.image_obs_key, config.image_encoder)
         # learning rates live in the optimiser states (inject_hyperparams), not in the compiled
         # iteration, so runs that differ only in them (a learning-rate sweep) share one program
         adam = optax.inject_hyperparams(optax.adam)
@@ -260,10 +268,10 @@ class SAC:
         return normalization.normalize(obs_stats, obs) if self.config.normalize_observations else obs
 
     def _distribution(self, policy_params, features):
-        return self.policy_net.apply(policy_params, features[self.config.policy_obs_key])
+        return self.policy_net.apply(policy_params, vision.network_input(features, self.config.policy_obs_key, self.config.image_obs_key))
 
     def _q(self, q_params, features, action):
-        return self.q_net.apply(q_params, features[self.config.value_obs_key], action)
+        return self.q_net.apply(q_params, vision.network_input(features, self.config.value_obs_key, self.config.image_obs_key), action)
 
     def policy(self, state: SACState) -> dict:
         """What ``act`` needs: the actor's parameters and the observation statistics."""
@@ -292,8 +300,9 @@ class SAC:
         env_state = self.train_env.reset(jax.random.split(env_key, self.config.num_envs))
         example_obs = {k: env_state.obs[k][0] for k in self.obs_keys}
         zero_action = jnp.zeros(self.action_size, jnp.float32)
-        policy_params = self.policy_net.init(policy_key, example_obs[self.config.policy_obs_key])
-        q_params = self.q_net.init(q_key, example_obs[self.config.value_obs_key], zero_action)
+        image_key = self.config.image_obs_key
+        policy_params = self.policy_net.init(policy_key, vision.network_input(example_obs, self.config.policy_obs_key, image_key))
+        q_params = self.q_net.init(q_key, vision.network_input(example_obs, self.config.value_obs_key, image_key), zero_action)
         log_alpha = jnp.log(jnp.asarray(self.config.init_alpha, jnp.float32))
         zero = jnp.zeros((), jnp.float32)
         example_item = {
