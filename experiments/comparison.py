@@ -11,6 +11,7 @@ confidence interval over seeds) and a final table.
 import dataclasses
 import os
 import time
+from typing import ClassVar
 
 from mjx_dex.agents.ppo import PPOConfig
 from mjx_dex.config import check
@@ -50,6 +51,13 @@ def agent_variant(config: PPOConfig, variant: str, coefficients: tuple[float, fl
 @dataclasses.dataclass(frozen=True)
 class ComparisonExperiment:
     """Agents of ``agent_variant`` compared on ``tasks`` with one PPO budget."""
+
+    SET_BY_EXPERIMENT: ClassVar[dict[str, str]] = {
+        **{f"agent.{name}": "each arm sets its own rewards and critics (comparison.agent_variant); beta is --coefficients"
+           for name in ("reward_components", "reward_coefficients", "multi_critic", "component_discounts",
+                        "component_episodic", "normalize_reward_components")},
+    }  # fmt: skip
+    """Fields ``agent_variant`` overwrites (``experiments.run`` refuses them on the command line)."""
 
     name: str
     tasks: tuple[str, ...]

@@ -31,7 +31,7 @@ import dataclasses
 import os
 import time
 import warnings
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 from scipy import stats
@@ -51,6 +51,11 @@ PAPER_SUCCESS = {"sac": 0.990, "ppo": 0.821, "dqn": 0.602}
 @dataclasses.dataclass(frozen=True)
 class GraspAlgosExperiment:
     """Agents compared on ``prosthetic_grasp`` at one env-step budget, with a learning-rate sweep."""
+
+    SET_BY_EXPERIMENT: ClassVar[dict[str, str]] = {
+        "*.num_iterations": "every run's iterations come from the budget: set --env_steps",
+    }
+    """Fields ``agent_config`` overwrites (``experiments.run`` refuses them on the command line)."""
 
     name: str
     task: Any

@@ -25,6 +25,7 @@ import dataclasses
 import json
 import os
 import time
+from typing import ClassVar
 
 import jax
 import jax.numpy as jnp
@@ -57,6 +58,12 @@ class KinestheticExperiment:
 
     name: str
     task: KinestheticRotateConfig
+    SET_BY_EXPERIMENT: ClassVar[dict[str, str]] = {
+        "task.observation": "each mode sets its own observation: choose them with --modes",
+        "agent.pca_input_size": "each mode sets its own encoder: choose them with --modes",
+    }
+    """Fields ``runs`` overwrites (``experiments.run`` refuses them on the command line)."""
+
     agent: PPOConfig
     run: RunConfig
     modes: tuple[str, ...] = tuple(MODES)

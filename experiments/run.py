@@ -8,6 +8,7 @@ overridden (``--agent.learning_rate 1e-3``, ``--task.variant xyz``, ``--run.num_
 
 import argparse
 import dataclasses
+import fnmatch
 import json
 import os
 import sys
@@ -16,6 +17,7 @@ import jax
 
 from mjx_dex import agents
 from mjx_dex.checkpoint import CheckpointMismatch
+from mjx_dex.demos import DemoFormatError
 from mjx_dex.config import ConfigError, apply_overrides, describe_fields, field_names, parse_cli_overrides
 from mjx_dex.experiments import collect_demos, comparison, configs, grasp_algos, kinesthetic, needle, pirl, runner
 from mjx_dex.tasks import default_config
@@ -29,10 +31,20 @@ def enable_compilation_cache() -> None:
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
 
 
+def refuse_fields_the_experiment_sets(config, overrides: dict[str, str]) -> None:
+    """An override of a field the experiment overwrites (its class's ``SET_BY_EXPERIMENT``:
+    field pattern -> why) would be silently ignored: refused, naming the field and why."""
+    for key in overrides:
+        for pattern, reason in getattr(type(config), "SET_BY_EXPERIMENT", {}).items():
+            if fnmatch.fnmatchcase(key, pattern):
+                raise ConfigError(f"invalid config value for {key!r}: the {config.name} experiment sets it itself ({reason})")
+
+
 def resolve_config(name: str, overrides: dict[str, str], smoke: bool = False):
     """The experiment's config with the command-line overrides applied (and validated)."""
     config = configs.get_experiment(name)
     overrides = dict(overrides)
+    refuse_fields_the_experiment_sets(config, overrides)
     renamed = sorted(k for k in overrides if k.startswith("ppo."))
     if renamed and not hasattr(config, "ppo"):
         raise ConfigError(f"the ppo section is now called agent: use --agent.{renamed[0][4:]} (not --{renamed[0]})")
@@ -106,7 +118,7 @@ def main(argv: list[str] | None = None) -> int:
     run_experiment = runners.get(type(config), runner.run)
     try:
         run_dir = run_experiment(config, resume=args.resume)
-    except (CheckpointMismatch, FileNotFoundError, FileExistsError, ConfigError) as error:
+    except (CheckpointMismatch, FileNotFoundError, FileExistsError, ConfigError, DemoFormatError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
     print(f"run directory: {run_dir}\nreport: {os.path.join(run_dir, 'report.md')}")

@@ -135,6 +135,9 @@ def load(path: str, task_name: str | None = None, task_config=None, observation_
     the perturbation a learner is trained with) and the same observation and action sizes."""
     if not os.path.exists(path):
         raise FileNotFoundError(f"no demonstration file at {path!r}")
+    with open(path, "rb") as f:
+        if f.read(4) != b"PK\x03\x04":  # every .npz is a zip archive
+            raise DemoFormatError(f"{path}: not a demonstration file (not an .npz archive; see mjx_dex.demos)")
     try:
         with np.load(path, allow_pickle=False) as data:
             contents = {name: data[name] for name in data.files}

@@ -33,9 +33,13 @@ class PolicyFileError(ValueError):
     """A run directory without a readable policy, or a policy that does not fit; names the path."""
 
 
-@dataclasses.dataclass(frozen=True)
+@dataclasses.dataclass(frozen=True, eq=False)
 class Policy:
-    """A trained deterministic policy (``agent.act`` with its saved parameters)."""
+    """A trained deterministic policy (``agent.act`` with its saved parameters).
+
+    Hashed and compared by identity (``eq=False``), so ``jax.jit(policy)`` works as
+    written: jit keys its cache on the callable, and the fields (dicts of arrays) have
+    no hash."""
 
     agent_name: str
     agent: Any

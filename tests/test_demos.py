@@ -116,3 +116,22 @@ def test_version_metadata_and_missing_file_are_refused(tmp_path):
     (tmp_path / "text.npz").write_text("not a zip")
     with pytest.raises(demos.DemoFormatError, match="not a demonstration file"):
         demos.load(str(tmp_path / "text.npz"))
+
+
+@pytest.mark.parametrize("kind, reason", [
+    ("missing", "missing field 'actions'"),
+    ("dtype", "field 'observations' has dtype float64, expected float32"),
+    ("not_a_zip", "not a demonstration file (not an .npz archive"),
+])  # fmt: skip
+def test_a_bad_demonstration_file_ends_the_command_in_one_error_line(tmp_path, capsys, kind, reason):
+    from mjx_dex.experiments.run import main
+
+    good = demos.save(str(tmp_path / "d.npz"), example())
+    path = {"missing": lambda: rewrite(good, tmp_path, actions=None),
+            "dtype": lambda: rewrite(good, tmp_path, observations=np.zeros((12, 5), np.float64)),
+            "not_a_zip": lambda: (tmp_path / "text.npz").write_text("not a zip") and str(tmp_path / "text.npz")}[kind]()  # fmt: skip
+    code = main(["quickstart", "--task_name", "space_grasp", "--agent_name", "bc", "--agent.demos_path", path,
+                 "--run.output_dir", str(tmp_path / "runs"), "--run.progress", "false"])  # fmt: skip
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(lines) == 1, lines
+    assert lines[0].startswith(f"error: {path}: ") and reason in lines[0] and "pickled" not in lines[0]
