@@ -110,3 +110,27 @@ def test_an_unknown_field_is_refused_with_the_closest_known_name():
         apply_overrides(config, {"task.wrappers.domain_randomisation": "true"})
     with pytest.raises(ConfigError, match=r"did you mean 'agent\.learning_rate'\?"):
         apply_overrides(config, {"agent.learning_rat": "1e-3"})
+
+
+@pytest.mark.parametrize(
+    "name, key",
+    [
+        ("grasp_algos", "sac.num_iterations"),
+        ("marl_vs_single", "agent.reward_coefficients"),
+        ("kinesthetic", "agent.pca_input_size"),
+    ],
+)
+def test_a_field_the_experiment_sets_itself_is_refused_naming_it_and_why(name, key, capsys):
+    from mjx_dex.experiments.run import main
+
+    assert main([name, "--smoke", f"--{key}", "1"]) == 2
+    error = capsys.readouterr().err.strip()
+    assert error.startswith(f"error: invalid config value for {key!r}: the {name} experiment sets it itself (")
+    assert len(error.splitlines()) == 1
+
+
+def test_fields_an_experiment_only_scales_are_honoured():
+    from mjx_dex.experiments.run import resolve_config
+
+    config = resolve_config("grasp_algos", {"sac.actor_learning_rate": "1e-3", "env_steps": "64"}, smoke=True)
+    assert config.agent_config("sac", 3.0).actor_learning_rate == pytest.approx(3e-3)
