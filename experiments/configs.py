@@ -195,6 +195,7 @@ def pirl():
     from mjx_dex.experiments.collect_demos import CollectDemosConfig
     from mjx_dex.experiments.pirl import PirlExperiment
 
+    # one decision per 0.05 s control step (action_repeat 1), not the paper's 1.25 s: PirlExperiment's docstring says why
     task = default_config("space_grasp", perturbation_levels=(0.5, 1.0, 1.5, 2.0))
     # the paper's PPO networks (Table 2): actor and critic 128-64, ELU
     ppo = PPOConfig(num_envs=2048, unroll_length=16, num_minibatches=8, num_epochs=4, num_eval_envs=256,
@@ -203,7 +204,8 @@ def pirl():
     return PirlExperiment(
         name="pirl",
         task=task,
-        # demonstrations at the smallest perturbation, as a teleoperator records them under nominal conditions
+        # demonstrations at the smallest perturbation, as a teleoperator records them under nominal conditions, with
+        # the paper's teleoperation latency and pose error (CollectDemosConfig's defaults, li2025pirl Table 5)
         demos=CollectDemosConfig(name="pirl/demos", task_name="space_grasp", num_episodes=1024, num_envs=1024,
                                  task=dataclasses.replace(task, perturbation_levels=(0.5,))),  # fmt: skip
         bc=BCConfig(num_iterations=100, batch_size=512, num_eval_envs=256),

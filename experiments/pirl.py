@@ -29,13 +29,28 @@ the perturbation levels of ``demos.task`` (default: the smallest) and the learne
 train and are tested on all levels of ``task``. All residual-PPO seeds share one BC
 base policy (one seed of ``bc``), since the frozen base is part of the compiled
 program; the report gives that seed's own success beside the BC mean.
+
+Its demonstrations are noisy and late (Table 5): the expert here acts 1 control step
+(50 ms) late and perceives the handle with 2.3 mm and 0.05 rad of error
+(``collect_demos`` module docstring). Its learners decide every 1.25 s (Table 6: one
+action = 25 physics steps of 0.05 s, 7-18 actions per test episode, 30 per training
+episode), but its BC network outputs an absolute end-effector pose (Table 1), which may
+be held for any period, cloned from teleoperation at the control rate (the 50 ms
+latency is 1/25 of a decision). Ours output per-control-step increments of the target
+(Table 2's PPO action), and a policy cloned from increments must act at the period they
+were recorded at: so demonstrations and learners here share ``action_repeat`` 1 (one
+decision per 0.05 s control step; the config refuses periods that differ). The paper's
+timing would be ``--task.action_repeat 25 --task.episode_length 30 --demos.task.action_repeat 25
+--demos.task.episode_length 30 --demos.latency_steps 0`` (its 50 ms latency, under a
+decision, unmodelled); there the expert grasped 24 of 32 tools with the pose error, in
+3 to 30 decisions (CPU, 2026-12-21).
 """
 
 import dataclasses
 import json
 import os
 import time
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -56,6 +71,15 @@ PAPER_SUCCESS = {"bc": 0.750, "residual_ppo": 0.895}
 class PirlExperiment:
     """BC, BC + residual PPO and PPO from scratch on ``space_grasp`` (module docstring)."""
 
+    SET_BY_EXPERIMENT: ClassVar[dict[str, str]] = {
+        "bc.demos_path": "BC learns from this experiment's own demonstrations, EXPERIMENT_DIR/demos/demos.npz; "
+                         "to train BC on a file of yours: quickstart --task_name space_grasp --agent_name bc --agent.demos_path FILE",
+        "demos.output_path": "the demonstrations are written to EXPERIMENT_DIR/demos/demos.npz",
+        "residual_ppo.base_policy_dir": "residual PPO acts around this experiment's BC policy, EXPERIMENT_DIR/bc",
+        **{f"{name}.num_iterations": "the iterations come from the budget: set --env_steps" for name in ("ppo", "residual_ppo")},
+    }  # fmt: skip
+    """Fields ``runs`` overwrites (``experiments.run`` refuses them on the command line)."""
+
     name: str
     task: Any
     demos: collect_demos.CollectDemosConfig
@@ -69,6 +93,9 @@ class PirlExperiment:
     def __post_init__(self):
         check(self.env_steps >= 1, "env_steps", f"must be >= 1, got {self.env_steps}")
         check(self.demos.task_name == "space_grasp", "demos.task_name", f"must be 'space_grasp', got {self.demos.task_name!r}")
+        check(self.demos.task.action_repeat == self.task.action_repeat, "demos.task.action_repeat",
+              f"BC clones actions at the demonstrations' decision period: must equal task.action_repeat = "
+              f"{self.task.action_repeat}, got {self.demos.task.action_repeat}")  # fmt: skip
 
     def smoke(self) -> "PirlExperiment":
         """Seconds on a CPU: short episodes for the learners, a few expert episodes, tiny agents."""
@@ -143,6 +170,8 @@ def write_report(experiment_dir: str, config: PirlExperiment) -> str:
         f"{config.env_steps} env steps per seed; BC {config.bc.num_iterations} epochs on the demonstrations. "
         "Final evaluation: each method's `num_eval_envs` episodes per seed with its deterministic policy. "
         "Success: mean over seeds ± 95% confidence interval (Student t).", "",
+        f"Decisions: action_repeat {task.action_repeat} control steps of {task.ctrl_dt_s} s per action, for the learners "
+        f"and the demonstrations (paper: 25, 1.25 s). Demonstrations: {collect_demos.noise_models(config.demos)}.", "",
     ]  # fmt: skip
     summary_path = os.path.join(experiment_dir, "demos", "summary.json")
     if os.path.exists(summary_path):

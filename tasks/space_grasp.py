@@ -62,6 +62,17 @@ damped, 30 rad/s) reach most of dq within the control step, and the next step
 corrects the rest. The 6 x 6 system is solved by an unrolled Cholesky factorisation
 (plain arithmetic, no LAPACK call: see the scene's note on jaxlib 0.10.2).
 
+Decisions: ``step`` holds its action for ``action_repeat`` (R, default 1) control steps
+(``control_step``, R times under ``lax.scan``): the target moves R times, the
+controller and the physics run R times. Its reward and each ``info["rewards"]``
+component (and ``metrics["reward/NAME"]``) are sums over the control steps run; an
+episode that terminates at control step j < R stops there (the returned State is step
+j's; the later steps add no reward and leave ``done`` as it was). The other metrics
+are of the last control step run, ``hold_steps`` counts control steps, and
+``episode_length`` counts decisions: an episode lasts episode_length x R control
+steps. li2025pirl Table 6: one action lasts 1.25 s = 25 physics steps of 0.05 s (R = 25
+here, our control step being its 0.05 s step), 7-18 actions per episode.
+
 Phases (a pure function of the state, ``PHASES``): 0 ``approach`` (the end effector
 farther than ``align_distance_m`` from the approach segment, which runs from the
 pre-grasp point ``pregrasp_offset_m`` back along the handle's approach axis to the
@@ -100,7 +111,7 @@ are in ``info["rewards"]``; ``reward`` = sum over components of scale x componen
   ``knock_speed_m_s`` (negative scale).
 
 The episode also terminates (failure) when the handle leaves the workspace. Time-out
-belongs to the episode wrapper (``episode_length`` steps, 7.5 s).
+belongs to the episode wrapper (``episode_length`` decisions, 7.5 s at R = 1).
 
 Metrics (float32 scalars): ``success``, ``perturbation/level_K`` (1 if the episode
 drew level K) and ``success/level_K`` (success times that), so that batch means give
@@ -114,7 +125,12 @@ state and ``info``): aims at the pre-grasp point with the handle's orientation a
 the gripper open until the end effector is within 10 mm of the approach axis and
 0.15 rad of the orientation, then moves in along the axis; closes once within 10 mm
 and 0.1 rad of the handle (and stays closed while within 25 mm). Gaussian noise of
-std ``expert_noise`` is added to its action before clipping.
+std ``expert_noise`` / R is added to its action before clipping. It decides once per
+decision, its moves and noise divided by R (one decision moves the target R times, so
+the noise moves it as far per decision as per control step at R = 1; held undivided,
+it defeated the expert at R = 25); at R = 25 it grasped 27 of 32 tools of level 0.5. With
+``pose_error`` it perceives the handle pose with that error (``experiments.collect_demos``
+draws it: a teleoperator's estimate, li2025pirl Table 5).
 
 On CPU with jaxlib 0.10, XLA:CPU's fusion emitters run MJX's kinematics of the arm's
 serial chain of ten bodies about 20x slower (15 ms instead of 0.7 ms per call;
@@ -201,7 +217,11 @@ class SpaceGraspConfig:
     sim_dt_s: float = 0.01
     """Physics timestep, s; ctrl_dt_s must be a whole multiple of it (5 substeps)."""
     episode_length: int = 150
-    """Control steps per episode before time-out (7.5 s; applied by the episode wrapper)."""
+    """Task steps (decisions) per episode before time-out (7.5 s at action_repeat 1; applied by the episode wrapper)."""
+    action_repeat: int = 1
+    """Control steps one action is held for (one decision): ``step`` runs the control step action_repeat times
+    with the same action, sums the rewards and stops at a termination; 1: one control step per action.
+    li2025pirl Table 6: one action lasts 1.25 s = 25 steps of 0.05 s (action_repeat 25), 7-18 per episode."""
     hold_steps: int = 10
     """Consecutive held control steps for success (0.5 s)."""
     tool_position_m: tuple[float, float, float] = (0.42, 0.0, 0.25)
@@ -241,7 +261,7 @@ class SpaceGraspConfig:
     knock_speed_m_s: float = 0.1
     """An unheld tool faster than this counts as knocked, m/s."""
     expert_noise: float = 0.1
-    """Standard deviation of the Gaussian noise on the scripted expert's action (before clipping)."""
+    """Standard deviation of the Gaussian noise on the scripted expert's action (before clipping), divided by action_repeat."""
     reward_scales: RewardScales = RewardScales()
     """The weights of the reward components, in one place (``--task.reward_scales.hold 1``)."""
 
@@ -259,7 +279,9 @@ class SpaceGraspConfig:
         check(abs(substeps - round(substeps)) < 1e-6, "ctrl_dt_s", f"{self.ctrl_dt_s} is not a multiple of sim_dt_s={self.sim_dt_s}")
         check(self.episode_length >= 1, "episode_length", f"must be >= 1, got {self.episode_length}")
         check(self.hold_steps >= 1, "hold_steps", f"must be >= 1, got {self.hold_steps}")
-        check(self.hold_steps <= self.episode_length, "hold_steps", f"{self.hold_steps} exceeds episode_length={self.episode_length}")
+        check(self.action_repeat >= 1, "action_repeat", f"must be >= 1 (control steps per action), got {self.action_repeat}")
+        check(self.hold_steps <= self.episode_length * self.action_repeat, "hold_steps",
+              f"{self.hold_steps} control steps exceed episode_length x action_repeat = {self.episode_length} x {self.action_repeat}")  # fmt: skip
         levels = self.perturbation_levels
         check(isinstance(levels, tuple) and len(levels) >= 1 and all(level >= 0 for level in levels), "perturbation_levels",
               f"needs a non-empty tuple of scales >= 0, got {levels!r}")  # fmt: skip
@@ -370,7 +392,32 @@ class SpaceGrasp(MjxTask):
         return State(data, self._observations(data, measures, info), zero, zero, metrics, info)
 
     def step(self, state: State, action: jax.Array) -> State:
+        """One decision: ``action`` held for ``action_repeat`` control steps (module docstring)."""
         check_action_shape(action, self.action_size, self.name)
+        if self.config.action_repeat == 1:
+            return self.control_step(state, action)
+
+        def repeat(carry, _):
+            current, ended, reward, terms = carry
+            following = self.control_step(current, action)
+            current = jax.tree.map(lambda now, then: jnp.where(ended, now, then), current, following)
+            reward = reward + jnp.where(ended, 0.0, following.reward)
+            terms = {k: terms[k] + jnp.where(ended, 0.0, following.info["rewards"][k]) for k in REWARD_TERMS}
+            return (current, ended | (following.done > 0.0), reward, terms), None
+
+        # the carry has the task's own obs and metrics (wrappers may have changed state's); the
+        # control step reads only the pipeline state and info, and its first run overwrites them
+        own = jax.tree.map(lambda x: jnp.zeros(x.shape, x.dtype), jax.eval_shape(self.reset, jax.random.PRNGKey(0)))
+        zero = jnp.zeros((), jnp.float32)
+        initial = (state.replace(obs=own.obs, reward=zero, done=zero, metrics=own.metrics), jnp.zeros((), bool), zero,
+                   {k: zero for k in REWARD_TERMS})  # fmt: skip
+        (last, _, reward, terms), _ = jax.lax.scan(repeat, initial, None, length=self.config.action_repeat)
+        return last.replace(
+            reward=reward, info={**last.info, "rewards": terms}, metrics={**last.metrics, **{f"reward/{k}": v for k, v in terms.items()}}
+        )
+
+    def control_step(self, state: State, action: jax.Array) -> State:
+        """One control step (``ctrl_dt_s``) of ``action``: target update, inverse kinematics, physics, reward."""
         cfg, info = self.config, state.info
         action = jnp.clip(action, -1.0, 1.0)
         target_position = self.clip_to_workspace(info["ee_target_position"] + cfg.position_step_m * action[:3])
@@ -434,13 +481,23 @@ class SpaceGrasp(MjxTask):
 
     # -- the scripted expert ------------------------------------------------------
 
-    def expert_action(self, state: State, key: jax.Array) -> jax.Array:
-        """(7,) scripted action (module docstring), with N(0, expert_noise^2) added before clipping."""
+    def expert_action(self, state: State, key: jax.Array, pose_error: tuple[jax.Array, jax.Array] | None = None) -> jax.Array:
+        """(7,) scripted action (module docstring), with N(0, (expert_noise / action_repeat)^2) added before clipping.
+
+        ``pose_error`` = (position offset (3,) m, rotation vector (3,) rad, world frame): the
+        expert perceives the handle at its position plus the offset, turned by the rotation
+        (a perception error, li2025pirl Table 5; the physics is untouched); None: exactly."""
         cfg, info = self.config, state.info
         data = state.pipeline_state
         handle_position, handle_quat = self._site_pose(data, self._handle_site)
         ee_position, ee_quat = self._site_pose(data, self._ee_site)
         approach_axis = data.site_xmat[self._handle_site][:, 2]
+        if pose_error is not None:
+            offset_m, rotation_rad = pose_error
+            error_quat = qmath.quat_from_rotation_vector(rotation_rad)
+            handle_position = handle_position + offset_m
+            handle_quat = qmath.quat_mul(error_quat, handle_quat)  # a zero error leaves every bit as it was
+            approach_axis = qmath.quat_rotate(error_quat, approach_axis)
         relative = ee_position - handle_position
         depth = relative @ approach_axis
         lateral = jnp.linalg.norm(relative - depth * approach_axis)
@@ -449,11 +506,13 @@ class SpaceGrasp(MjxTask):
         close = ((distance < 0.01) & (rotation_error < 0.1)) | ((info["closure"] > CLOSED_COMMAND) & (distance < 0.025))
         on_axis = (lateral < 0.01) & (rotation_error < 0.15)
         goal = handle_position - jnp.where(on_axis | close, 0.0, cfg.pregrasp_offset_m) * approach_axis
-        move = qmath.scale_to_unit_box((goal - info["ee_target_position"]) / cfg.position_step_m)
+        # an action is held for action_repeat control steps: one decision moves the target that many steps
+        move = qmath.scale_to_unit_box((goal - info["ee_target_position"]) / (cfg.position_step_m * cfg.action_repeat))
         turn = qmath.quat_to_rotation_vector(qmath.quat_mul(handle_quat, qmath.quat_conjugate(info["ee_target_quat"])))
-        turn = qmath.scale_to_unit_box(turn / cfg.rotation_step_rad)
+        turn = qmath.scale_to_unit_box(turn / (cfg.rotation_step_rad * cfg.action_repeat))
         action = jnp.concatenate([move, turn, jnp.where(close, 1.0, -1.0)[None]])
-        return jnp.clip(action + cfg.expert_noise * jax.random.normal(key, (ACTION_SIZE,)), -1.0, 1.0)
+        noise = cfg.expert_noise / cfg.action_repeat  # held for R control steps: the same error per decision as per step at R = 1
+        return jnp.clip(action + noise * jax.random.normal(key, (ACTION_SIZE,)), -1.0, 1.0)
 
     # -- pieces -------------------------------------------------------------------
 

@@ -118,6 +118,8 @@ def test_an_unknown_field_is_refused_with_the_closest_known_name():
         ("grasp_algos", "sac.num_iterations"),
         ("marl_vs_single", "agent.reward_coefficients"),
         ("kinesthetic", "agent.pca_input_size"),
+        ("pirl", "bc.demos_path"),
+        ("pirl", "residual_ppo.base_policy_dir"),
     ],
 )
 def test_a_field_the_experiment_sets_itself_is_refused_naming_it_and_why(name, key, capsys):

@@ -400,6 +400,55 @@ def test_the_scripted_expert_copes_with_the_default_perturbations(run):
     assert not records["metrics"]["lost"][:, PERTURBED_ENVS].any()
 
 
+def test_the_experts_pose_error_is_a_moved_handle_it_perceives(task, run):
+    """expert_action(state, key, (offset, rotation)) acts as on the state with the handle site moved and turned."""
+    first, handle = run["first"], task.mj_model.site("handle_site").id
+    rng = np.random.default_rng(4)
+    offset, rotation = rng.normal(0.0, 0.02, (NUM_ENVS, 3)).astype(np.float32), rng.normal(0.0, 0.1, (NUM_ENVS, 3)).astype(np.float32)
+    data = first.pipeline_state
+    site_xpos, site_xmat = data.site_xpos.copy(), data.site_xmat.copy()
+    site_xpos[:, handle] += offset
+    site_xmat[:, handle] = Rotation.from_rotvec(rotation).as_matrix() @ site_xmat[:, handle]
+    moved = first.replace(pipeline_state=data.replace(site_xpos=site_xpos, site_xmat=site_xmat))
+    expert = jax.jit(jax.vmap(task.expert_action))
+    perceived = expert(first, run["keys"], (offset, rotation))
+    np.testing.assert_allclose(perceived, expert(moved, run["keys"]), atol=2e-5)
+    assert np.all(np.abs(perceived - expert(first, run["keys"])).max(axis=-1) > 1e-3)  # the error changes every action
+    zero = np.zeros((NUM_ENVS, 3), np.float32)
+    np.testing.assert_array_equal(expert(first, run["keys"], (zero, zero)), expert(first, run["keys"]))  # no error: exactly
+
+
+def test_action_repeat_holds_the_action_and_stops_at_a_termination(run):
+    """action_repeat 2: one step = two control steps of the same action, the rewards summed; an
+    environment whose episode ends at the first control step returns that step, done. (To float
+    rounding: XLA fuses the control step inside the scan otherwise.)"""
+    assert tasks.default_config("space_grasp").action_repeat == 1  # every other test here: one control step per action
+    # the thrown tool (0.3 m/s along -y) starts 5 mm inside the workspace: lost in the first control step
+    qpos = run["first"].pipeline_state.qpos.copy()
+    qpos[LOST_ENV, 10] -= 0.255
+    state = run["first"].replace(pipeline_state=run["first"].pipeline_state.replace(qpos=qpos))
+    action = run["records"]["action"][0]
+    once = jax.device_get(run["step"](state, action))
+    twice = jax.device_get(run["step"](once, action))
+    repeated = jax.device_get(jax.jit(jax.vmap(tasks.make("space_grasp", **UNPERTURBED, action_repeat=2).step))(state, action))
+    ended = once.done > 0.0
+    assert ended[LOST_ENV] and not ended.all()
+    expected = jax.tree.map(lambda a, b: np.where(ended.reshape((-1,) + (1,) * (a.ndim - 1)), a, b), once, twice)
+    close = lambda actual, desired, name: np.testing.assert_allclose(actual, desired, rtol=1e-4, atol=1e-5, err_msg=name)
+    for name in ("qpos", "qvel", "ctrl"):  # the physics of the two control steps (or of the one before the end)
+        close(getattr(repeated.pipeline_state, name), getattr(expected.pipeline_state, name), name)
+    for name in ("state", "privileged_state"):
+        close(repeated.obs[name], expected.obs[name], name)
+    close(repeated.info["ee_target_position"], expected.info["ee_target_position"], "ee_target_position")
+    np.testing.assert_array_equal(repeated.done, expected.done)
+    close(repeated.reward, np.where(ended, once.reward, once.reward + twice.reward), "reward")
+    for name in REWARD_TERMS:
+        summed = np.where(ended, once.info["rewards"][name], once.info["rewards"][name] + twice.info["rewards"][name])
+        close(repeated.info["rewards"][name], summed, name)
+        np.testing.assert_array_equal(repeated.metrics[f"reward/{name}"], repeated.info["rewards"][name])
+    assert repeated.metrics["lost"][LOST_ENV] == 1.0 and repeated.reward[LOST_ENV] == pytest.approx(once.reward[LOST_ENV], abs=1e-5)
+
+
 # -- refusals -------------------------------------------------------------------------
 
 
@@ -415,6 +464,7 @@ def test_wrong_action_shape_names_expected_and_given_shapes(task):
     "field, value, named",
     [
         ("sim_dt_s", 0.03, "ctrl_dt_s"), ("hold_steps", 0, "hold_steps"), ("hold_steps", 200, "hold_steps"),
+        ("action_repeat", 0, "action_repeat"), ("action_repeat", -2, "action_repeat"),
         ("position_noise_m", -0.01, "position_noise_m"), ("position_noise_m", 0.2, "tool_position_m"),
         ("orientation_noise_rad", 4.0, "orientation_noise_rad"), ("drift_speed_m_s", -1.0, "drift_speed_m_s"),
         ("workspace_z_m", (0.6, 0.1), "workspace_z_m"), ("tool_position_m", (0.6, 0.0, 0.25), "tool_position_m"),
