@@ -222,27 +222,30 @@ def collect_demos():
 
 
 def needle():
-    """surgical2024handover: PPO with dense vs sparse rewards on needle_lift, then on needle_handover from scratch.
+    """surgical2024handover: PPO with dense, sparse and dense-then-sparse rewards on needle_lift, then on needle_handover from scratch.
 
     The handover trains from scratch: the lift policy reads 14 observations, the handover's 29.
     """
     from mjx_dex.experiments.needle import NeedleExperiment
 
-    # Budget (an estimate, not yet measured on a GPU): at most 25 GPU-minutes for the three
+    # Budget (an estimate, not yet measured on a GPU): about 27 GPU-minutes for the four
     # runs. On this 2-core CPU a control step costs about 1 ms per environment for the lift
     # scene and 2 ms for the handover (5 substeps, 36 / 60 contacts, Newton 10 iterations);
     # a simple MJX scene reaches 100-300k env steps/s on an H100 at 2048-8192 envs, so take
     # the low end, 100k/s for the lift over the 3 x 4096 vmapped envs and 50k/s for the
-    # handover. 8M env steps per seed for each lift run: 3 x 8M / 100k = 240 s per run;
-    # 6M for the handover: 3 x 6M / 50k = 360 s; 840 s of steps in all, plus about
-    # 3 x 2 min compiling and the evaluations (256 envs x 400 steps, 13 per run): about
-    # 20 minutes, 5 left for a slower scene. 8M steps are about 1950 steps (5 episodes) per
+    # handover. 8M env steps per seed for each of the three lift runs: 3 x 8M / 100k = 240 s
+    # per run; 6M for the handover: 3 x 6M / 50k = 360 s; 1080 s of steps in all, plus about
+    # 4 x 2 min compiling and the evaluations (256 envs x 400 steps, 13 per run): about
+    # 27 minutes. 8M steps are 1952 steps (5 episodes) per
     # environment, so the action-rate curriculum (per-environment steps) starts at 1000,
     # halfway, instead of the task's 10,000, which this budget would never reach (handover:
-    # 1460 steps per environment, start 750).
+    # 1460 steps per environment, start 750). lift_dense_then_sparse switches to the sparse
+    # set at the same step, 1000 of its 1952 per environment (the paper gives no step, only
+    # "once stable behaviors emerged"): half the budget on each set, and from the switch on
+    # it trains on exactly lift_sparse's reward, action-rate penalty included.
     return NeedleExperiment(
         name="needle",
-        lift_task=default_config("needle_lift", action_rate_start_step=1_000),
+        lift_task=default_config("needle_lift", action_rate_start_step=1_000, sparse_from_step=1_000),
         handover_task=default_config("needle_handover", action_rate_start_step=750),
         ppo=PPOConfig(num_envs=4096, unroll_length=16, num_minibatches=8, num_epochs=4, num_eval_envs=256),
         run=RunConfig(num_seeds=3, eval_every=10, checkpoint_every=20),

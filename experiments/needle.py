@@ -1,9 +1,18 @@
-"""[surgical2024handover]: dense vs sparse reward for PPO on ``needle_lift``, then PPO on ``needle_handover``.
+"""[surgical2024handover]: dense vs sparse vs dense-then-sparse reward for PPO on ``needle_lift``, then PPO on ``needle_handover``.
 
 A ``NeedleExperiment`` runs, in ``EXPERIMENT_DIR``:
 
-1. ``lift_dense/``, ``lift_sparse/``: PPO on ``lift_task`` with each reward set of
-   ``reward_sets`` (the task's ``reward_set`` replaced), ``lift_env_steps`` per seed;
+1. ``lift_dense/``, ``lift_sparse/``, ``lift_dense_then_sparse/``: PPO on ``lift_task`` with
+   each reward set of ``reward_sets`` (the task's ``reward_set`` replaced), ``lift_env_steps``
+   per seed, each run from scratch. ``dense_then_sparse`` is the paper's protocol (Section
+   IV: dense rewards "during early learning", then, "once stable behaviors emerged", the
+   sparse set): one run whose task pays the dense set until each environment's curriculum
+   clock ``metrics["env_steps"]`` reaches ``lift_task.sparse_from_step`` and the sparse set
+   from then on (``tasks/needle.py``). The switch lives in the task, so the same agent,
+   parameters and optimiser state train across it, in one compiled program and one
+   checkpoint lineage; ``sparse_from_step`` counts steps per environment, as
+   ``action_rate_start_step`` does, and must lie within the run (1 .. its iterations x
+   ``ppo.unroll_length``).
 2. ``handover/``: PPO on ``handover_task`` from scratch, ``handover_env_steps`` per seed
    (the lift policy cannot warm-start it: its observation has 29 values, the lift's 14).
 
@@ -14,16 +23,20 @@ program: per-subtask success ``eval/approach``, ``eval/grasp``, ``eval/lift`` (t
 was passed at some step of the episode) and ``eval/success``, and the termination
 breakdown: ``eval/success``, ``eval/failure`` (the needle fell off the table) and the
 time-outs, 1 - success - failure (every evaluation episode ends within
-``episode_length`` steps, and success and failure exclude each other). ``report.md``:
-the final table (mean over seeds ± 95% CI), the curves, budget and wall-clock per run,
-and what the numbers show about the paper's claims. ``--resume EXPERIMENT_DIR``
-continues in chunks (``run.stop_after_s``) and skips finished runs
-(``runner.holds_final_evaluation``).
+``episode_length`` steps, and success and failure exclude each other). The paper's
+figures (per-term episode rewards, terminations over training) come from the training
+episodes (``train.csv``: each iteration's episodes that ended, ``training_rows``), which
+follow the training clock across the switch; an evaluation episode starts the clock at 0,
+so the switch arm's evaluation returns are the dense set's. ``report.md``: the final table
+(mean over seeds ± 95% CI), the curves, budget and wall-clock per run, and what the
+numbers show about the paper's claims. ``--resume EXPERIMENT_DIR`` continues in chunks
+(``run.stop_after_s``) and skips finished runs (``runner.holds_final_evaluation``).
 """
 
 import dataclasses
 import os
 import time
+from typing import ClassVar
 
 import numpy as np
 
@@ -35,19 +48,28 @@ from mjx_dex.tasks.needle import NeedleConfig
 
 SUBTASKS = ("approach", "grasp", "lift", "success")
 TERMINATIONS = ("success", "failure", "timeout")
+REWARD_SETS = ("dense", "sparse", "dense_then_sparse")
 
 
 @dataclasses.dataclass(frozen=True)
 class NeedleExperiment:
     """PPO on ``needle_lift`` per reward set and on ``needle_handover`` (module docstring)."""
 
+    SET_BY_EXPERIMENT: ClassVar[dict[str, str]] = {
+        "ppo.num_iterations": "each run's iterations come from its budget: set --lift_env_steps and --handover_env_steps",
+        "lift_task.reward_set": "each lift run sets its own reward set: choose them with --reward_sets",
+    }
+    """Fields ``runs`` overwrites (``experiments.run`` refuses them on the command line)."""
+
     name: str
     lift_task: NeedleConfig
-    """``needle_lift``'s config; each lift run replaces its ``reward_set``."""
+    """``needle_lift``'s config; each lift run replaces its ``reward_set``; ``lift_dense_then_sparse``
+    switches at its ``sparse_from_step`` (steps per environment)."""
     handover_task: NeedleConfig
     ppo: PPOConfig
     run: RunConfig
-    reward_sets: tuple[str, ...] = ("dense", "sparse")
+    reward_sets: tuple[str, ...] = REWARD_SETS
+    """One lift run per reward set (``REWARD_SETS``)."""
     lift_env_steps: int = 8_000_000
     """Environment steps per seed of each lift run."""
     handover_env_steps: int = 6_000_000
@@ -58,23 +80,40 @@ class NeedleExperiment:
         check(self.handover_task.task == "handover", "handover_task.task", f"must be 'handover', got {self.handover_task.task!r}")
         check(len(self.reward_sets) >= 1, "reward_sets", "needs at least one reward set")
         for reward_set in self.reward_sets:
-            check(reward_set in ("dense", "sparse"), "reward_sets", f"{reward_set!r} is not 'dense' or 'sparse'")
+            check(reward_set in REWARD_SETS, "reward_sets", f"{reward_set!r} is not one of {', '.join(REWARD_SETS)}")
         for name in ("lift_env_steps", "handover_env_steps"):
             check(getattr(self, name) >= 1, name, f"must be >= 1, got {getattr(self, name)}")
+        for name, task, env_steps, switches in (
+            ("lift_task", self.lift_task, self.lift_env_steps, "dense_then_sparse" in self.reward_sets),
+            ("handover_task", self.handover_task, self.handover_env_steps, self.handover_task.reward_set == "dense_then_sparse"),
+        ):  # fmt: skip
+            steps = self.iterations(env_steps) * self.ppo.unroll_length
+            check(not switches or task.sparse_from_step <= steps, f"{name}.sparse_from_step",
+                  f"{task.sparse_from_step} is beyond the run's {steps} steps per environment "
+                  f"({self.iterations(env_steps)} iterations x ppo.unroll_length {self.ppo.unroll_length}): it would never switch")  # fmt: skip
+
+    def iterations(self, env_steps: int) -> int:
+        """PPO iterations of a run of ``env_steps`` environment steps per seed."""
+        return max(1, env_steps // self.ppo.env_steps_per_iteration)
 
     def smoke(self) -> "NeedleExperiment":
-        """Seconds to minutes on a CPU: 10-step episodes, the tiny agent, 2 iterations per run."""
+        """Seconds to minutes on a CPU: the tiny agent, 2 iterations per run, episodes of one
+        iteration's unroll (4 steps: every iteration ends one episode per environment, so
+        ``train.csv`` has finished episodes), and the lift arms dense and dense_then_sparse, the
+        switch at the second iteration's first step: one compiled lift program fewer than the
+        three arms, the sparse set still trained (after the switch)."""
+        ppo = self.ppo.smoke()
         return dataclasses.replace(
-            self, lift_task=dataclasses.replace(self.lift_task, episode_length=10),
-            handover_task=dataclasses.replace(self.handover_task, episode_length=10), ppo=self.ppo.smoke(),
-            lift_env_steps=64, handover_env_steps=64,
+            self, lift_task=dataclasses.replace(self.lift_task, episode_length=ppo.unroll_length, sparse_from_step=ppo.unroll_length + 1),
+            handover_task=dataclasses.replace(self.handover_task, episode_length=ppo.unroll_length), ppo=ppo,
+            reward_sets=("dense", "dense_then_sparse"), lift_env_steps=64, handover_env_steps=64,
             run=dataclasses.replace(self.run, eval_every=1, checkpoint_every=1, num_seeds=2, filmstrip=False),
         )  # fmt: skip
 
     def runs(self) -> list[tuple[str, Experiment]]:
         """(run name, Experiment) in training order: one lift run per reward set, then the handover."""
         def experiment(run_name, task_name, task, env_steps):
-            agent = dataclasses.replace(self.ppo, num_iterations=max(1, env_steps // self.ppo.env_steps_per_iteration))
+            agent = dataclasses.replace(self.ppo, num_iterations=self.iterations(env_steps))
             return run_name, Experiment(name=f"{self.name}/{run_name}", task_name=task_name, task=task, agent=agent, run=self.run)
 
         lift = [experiment(f"lift_{r}", "needle_lift", dataclasses.replace(self.lift_task, reward_set=r), self.lift_env_steps)
@@ -90,6 +129,23 @@ def run(config: NeedleExperiment, resume: str | None = None) -> str:
     runner.train_runs(runs, config.run.stop_after_s, start)
     write_report(experiment_dir, config)
     return experiment_dir
+
+
+def training_rows(rows: list[dict], task: NeedleConfig) -> list[dict]:
+    """``train.csv`` rows as the paper's training curves, per seed and iteration: ``return/NAME``,
+    each reward term's part of the return of the training episodes that ended in the iteration
+    (reward_scales.NAME x ``episode_end/episode/return/NAME``, so the parts add up to the return),
+    and their terminations ``success``, ``failure``, ``timeout`` (1 - success - failure, as
+    ``with_timeouts``); nan where no episode ended."""
+    def row(r):
+        success, failure = r["episode_end/success"], r["episode_end/failure"]
+        values = {**{f"return/{k}": w * r[f"episode_end/episode/return/{k}"] for k, w in task.reward_weights.items()},
+                  "success": success, "failure": failure, "timeout": 1.0 - success - failure}  # fmt: skip
+        ended = r["train/episodes"] > 0
+        return {"iteration": r["iteration"], "env_steps": r["env_steps"], "seed": r["seed"],
+                **{k: v if ended else float("nan") for k, v in values.items()}}  # fmt: skip
+
+    return [row(r) for r in rows]
 
 
 def with_timeouts(rows: list[dict]) -> list[dict]:
@@ -112,28 +168,45 @@ def trend(means: np.ndarray) -> str:
     return f"{direction} from {means[0]:.3f} to {means[-1]:.3f} ({moves} at {against} of {len(steps)} evaluation steps)"
 
 
+def switch_env_steps(config: NeedleExperiment, task: NeedleConfig) -> int:
+    """Env steps per seed (the curves' x axis) before a dense_then_sparse run's first sparse step."""
+    return (task.sparse_from_step - 1) * config.ppo.num_envs
+
+
 def write_report(experiment_dir: str, config: NeedleExperiment) -> str:
-    curves, finals = {}, {}
+    curves, trained, finals = {}, {}, {}
     for run_name, experiment in config.runs():
         run_dir = os.path.join(experiment_dir, run_name)
         if os.path.exists(os.path.join(run_dir, "eval.csv")):
             curves[run_name] = with_timeouts(report.read_csv(os.path.join(run_dir, "eval.csv")))
+        if os.path.exists(os.path.join(run_dir, "train.csv")):
+            trained[run_name] = training_rows(report.read_csv(os.path.join(run_dir, "train.csv")), experiment.task)
         rows = runner.final_rows(run_dir, experiment)
         if rows is not None:
             finals[run_name] = with_timeouts(rows)
-    ppo = config.ppo
+    ppo, lift = config.ppo, config.lift_task
+    lift_steps = config.iterations(config.lift_env_steps) * ppo.unroll_length
     lines = [
         f"# {config.name}", "",
-        f"PPO on needle_lift with the {' and '.join(config.reward_sets)} reward sets of [surgical2024handover] "
-        f"({config.lift_env_steps} env steps per seed each), then on needle_handover from scratch "
+        f"PPO on needle_lift with each of the reward sets {', '.join(config.reward_sets)} of [surgical2024handover] "
+        f"({config.lift_env_steps} env steps per seed each, {lift_steps} per environment), then on needle_handover from scratch "
         f"({config.handover_env_steps} env steps per seed, {config.handover_task.reward_set} reward); "
         f"{config.run.num_seeds} seeds per run (base seed {config.run.seed}), {ppo.num_envs} envs x {ppo.unroll_length} "
         f"steps per iteration. Evaluation every {config.run.eval_every} iterations: {ppo.num_eval_envs} episodes per seed "
         "with the deterministic policy. Subtask rates: the share of episodes that passed the test at some step; "
         "terminations: success, failure (needle fell off the table), timeout (neither, within `episode_length`: "
-        f"{config.lift_task.episode_length} steps for the lift, {config.handover_task.episode_length} for the handover). "
+        f"{lift.episode_length} steps for the lift, {config.handover_task.episode_length} for the handover). "
         "Mean over seeds ± 95% CI (Student t).", "",
     ]  # fmt: skip
+    if "dense_then_sparse" in config.reward_sets:
+        lines += [
+            "Protocol of lift_dense_then_sparse (the paper's: dense rewards first, the sparse set once behaviour is "
+            f"stable): one run, one agent, its parameters and optimiser state carried across the switch; the task pays "
+            f"the dense set until each environment's step clock reaches `sparse_from_step` = {lift.sparse_from_step} "
+            f"of its {lift_steps} steps ({switch_env_steps(config, lift)} env steps per seed, the dashed line), the sparse "
+            "set from then on. Its evaluation episodes start the clock afresh, so their returns are the dense set's "
+            f"(until step {lift.sparse_from_step} of an episode); its training curves below follow the switch.", "",
+        ]  # fmt: skip
     if not finals:
         lines += ["No run has finished yet: no final evaluation.", ""]
     else:
@@ -161,6 +234,8 @@ def write_report(experiment_dir: str, config: NeedleExperiment) -> str:
         report.plot_comparison({"handover": curves["handover"]}, ["eval/success", "eval/phase", "eval/failure", "eval/timeout"],
                                os.path.join(experiment_dir, "handover.png"), f"{config.name}: needle_handover")  # fmt: skip
         lines += ["![handover](handover.png)", ""]
+    if trained:
+        lines += training_lines(experiment_dir, config, trained)
     if lift_curves:
         lines += comparison_lines(lift_curves, finals)
     lines += report.filmstrip_lines(experiment_dir, {name: os.path.join(experiment_dir, name) for name, _ in config.runs()})
@@ -170,12 +245,36 @@ def write_report(experiment_dir: str, config: NeedleExperiment) -> str:
     return path
 
 
+def training_lines(experiment_dir: str, config: NeedleExperiment, trained: dict[str, list[dict]]) -> list[str]:
+    """The paper's figures from the training episodes: per-term rewards of the lift arms and of the
+    handover, terminations of every run (``training_rows``); the report's lines embedding them."""
+    tasks = {name: experiment.task for name, experiment in config.runs()}
+    switches = {name: switch_env_steps(config, tasks[name]) for name in trained if tasks[name].reward_set == "dense_then_sparse"}
+    marks = lambda names: {f"{name} switches": x for name, x in switches.items() if name in names}
+    lines = ["## Reward terms and terminations over training", "",
+             "As the paper's figures: per reward term, its part of the return (scale x the term's sum over the "
+             "episode) of the training episodes that ended in each iteration, and how those episodes ended; a "
+             "term outside a run's reward set has no line, and lift_dense_then_sparse's inactive set pays 0. "
+             "Gaps: iterations in which no episode ended.", ""]  # fmt: skip
+    for group in ("lift", "handover"):
+        runs = {name: rows for name, rows in trained.items() if (name == "handover") == (group == "handover")}
+        if runs:
+            terms = list(dict.fromkeys(term for name in runs for term in tasks[name].reward_terms))
+            report.plot_grid(runs, [f"return/{t}" for t in terms], os.path.join(experiment_dir, f"{group}_rewards.png"),
+                             f"{config.name}: needle_{group} reward terms (training episodes)", marks(runs))  # fmt: skip
+            lines += [f"![{group} reward terms]({group}_rewards.png)", ""]
+    report.plot_grid(trained, list(TERMINATIONS), os.path.join(experiment_dir, "training_terminations.png"),
+                     f"{config.name}: terminations of the training episodes", marks(trained))  # fmt: skip
+    return lines + ["![training terminations](training_terminations.png)", ""]
+
+
 def comparison_lines(lift_curves: dict[str, list[dict]], finals: dict[str, list[dict]]) -> list[str]:
     """The paper's claims beside what this experiment's lift curves show (means over seeds per evaluation)."""
     lines = ["## Against the paper", "",
              "[surgical2024handover] reports grasp and lift rewards that rise steadily, timeouts that steadily "
              "decrease, drops that spike and then level off, and sparse rewards reaching performance comparable to "
-             "dense ones. Its curves are reward terms; here the subtask rates stand for them. These runs show:", ""]  # fmt: skip
+             "dense ones. Its curves are training reward terms (here the figures above); below, the evaluations' "
+             "subtask rates stand for them. These runs show:", ""]  # fmt: skip
     for name, rows in lift_curves.items():
         moved = {m: trend(report.by_iteration(rows, f"eval/{m}")[1]) for m in ("grasp", "lift", "failure", "timeout")}
         lines.append(f"- {name}: " + "; ".join(f"{m} {text}" for m, text in moved.items()) + ".")

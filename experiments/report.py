@@ -110,6 +110,34 @@ def plot_comparison(curves: dict[str, list[dict]], metrics: list[str], path: str
     plt.close(figure)
 
 
+def plot_grid(curves: dict[str, list[dict]], metrics: list[str], path: str, title: str, marks: dict[str, float] | None = None,
+              columns: int = 4) -> None:
+    """``plot_comparison`` on a grid of ``columns`` panels a row, for many metrics: one line (mean,
+    95% CI band where defined) per name whose rows have the metric, nan values left as gaps;
+    ``marks``: label -> environment steps, a dashed vertical line on every panel."""
+    rows_of_panels = -(-len(metrics) // columns)
+    width = min(columns, len(metrics))
+    figure, axes = plt.subplots(rows_of_panels, width, figsize=(4.2 * width, 3.2 * rows_of_panels), squeeze=False)
+    for axis, metric in zip(axes.flat, metrics):
+        for name, rows in curves.items():
+            if rows and metric in rows[0]:
+                steps, mean, ci = by_iteration(rows, metric)
+                axis.plot(steps, mean, marker=".", label=name)
+                axis.fill_between(steps, mean - ci, mean + ci, where=np.isfinite(ci), alpha=0.2)
+        for label, steps in (marks or {}).items():
+            axis.axvline(steps, color="gray", linestyle="--", label=label)
+        axis.set_xlabel("environment steps per seed")
+        axis.set_title(metric)
+        axis.grid(alpha=0.3)
+    for axis in axes.flat[len(metrics):]:
+        axis.set_visible(False)
+    axes.flat[0].legend(fontsize="small")
+    figure.suptitle(title)
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+
+
 def plot_bars(values: dict[str, dict[str, np.ndarray]], path: str, title: str, ylabel: str) -> None:
     """Grouped bars, ``values[group][category]`` -> samples: mean with std error bars."""
     categories = list(next(iter(values.values())))

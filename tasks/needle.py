@@ -112,6 +112,15 @@ grip; ungated a needle lying still would pay it); ``pass_target`` -|p_needle - p
 (m), the distance from the needle's body origin to the receiving arm (handover: arm 2's
 end effector; lift, which has one arm: the fixed point ``receiver_point_m``, where
 arm 2 would take it); and the curriculum's ``action_rate`` as in the dense set.
+Dense then sparse (``reward_set="dense_then_sparse"``, ``DENSE_THEN_SPARSE_TERMS``): the
+paper's protocol, dense shaping first, then "once stable behaviors emerged" the sparse set,
+for the same agent. The step computes both sets and selects with the curriculum clock
+below: the dense set's terms and reward while ``metrics["env_steps"]`` <
+``sparse_from_step``, the sparse set's from it (the step that brings the clock to
+``sparse_from_step`` is the first sparse one). ``info["rewards"]`` holds every term of both
+sets before and after the switch, the inactive set's as 0 (``action_rate`` is in both and
+continues), so a trainer logs the same columns throughout and one compiled program trains
+across the switch.
 
 Curriculum (III-3.6): phi_10 is added only once the environment has taken
 ``action_rate_start_step`` steps. The clock is ``metrics["env_steps"]``: the
@@ -121,7 +130,8 @@ the pipeline state by the fresh episode's), so the count runs on through automat
 resets; a trainer that steps its environments advances it without doing anything. (It
 counts per environment, as Isaac Lab's ``common_step_counter``, which ORBIT-Surgical's
 reward curricula read; a trainer may set another clock with ``with_env_steps``.) A fresh
-``reset`` (evaluation) starts it at 0, so evaluation returns exclude phi_10 until then.
+``reset`` (evaluation) starts it at 0, so evaluation returns exclude phi_10 until then (and
+a "dense_then_sparse" task's evaluation episodes pay the dense set until ``sparse_from_step``).
 
 Handover (``needle_handover``; ``HANDOVER_PHASES``, a pure function of the state): 0
 ``lift`` (arm 1 not yet presenting), 1 ``present`` (arm 1 holding the needle at least
@@ -194,6 +204,8 @@ DENSE_TERMS = ("approach", "lift", "hold", "drop", "align", "angular_stability",
                "tip_grip", "action_rate", "gripper_toggle")  # fmt: skip
 """phi_1 .. phi_11 of [surgical2024handover] Section III-3.5, in order."""
 SPARSE_TERMS = ("lift_hold", "grasp_time", "stability", "pass_target", "action_rate")
+DENSE_THEN_SPARSE_TERMS = DENSE_TERMS + tuple(name for name in SPARSE_TERMS if name not in DENSE_TERMS)
+"""Both sets' terms (``action_rate`` once): ``info["rewards"]`` of ``reward_set="dense_then_sparse"``."""
 HANDOVER_TERMS = ("receive_approach", "receive_grasp", "release", "target", "handover_success")
 HANDOVER_PHASES = ("lift", "present", "exchange", "received")
 
@@ -229,7 +241,8 @@ def privileged_slices(n_arms: int) -> dict[str, slice]:
 @dataclasses.dataclass(frozen=True)
 class RewardScales:
     """Weight of each reward term (module docstring): ``reward = sum(scale * term)`` over the
-    terms of the config's ``reward_set`` (and, for the handover, ``HANDOVER_TERMS``)."""
+    terms of the config's ``reward_set`` (``dense_then_sparse``: of the set active at the step)
+    and, for the handover, ``HANDOVER_TERMS``."""
 
     approach: float = 1.0
     """phi_1, per step: 1 - tanh(distance to the grasp point / approach_sigma_m)."""
@@ -294,12 +307,15 @@ class NeedleConfig:
     """Physics timestep, s; ctrl_dt_s must be a whole multiple of it (5 substeps)."""
     episode_length: int = 400
     """Control steps per episode before time-out (8 s; applied by the episode wrapper)."""
-    reward_set: Literal["dense", "sparse"] = "dense"
-    """phi_1..phi_11, or the sparse set (module docstring)."""
+    reward_set: Literal["dense", "sparse", "dense_then_sparse"] = "dense"
+    """phi_1..phi_11, the sparse set, or the dense set switched to the sparse one at sparse_from_step (module docstring)."""
     reward_scales: RewardScales = RewardScales()
     """The weights of every reward term, in one place (``--task.reward_scales.hold 1``)."""
     action_rate_start_step: int = 10_000
     """phi_10 is added once metrics["env_steps"] reaches this (curriculum, per-environment steps)."""
+    sparse_from_step: int = 10_000
+    """reward_set "dense_then_sparse": the sparse set pays once metrics["env_steps"] reaches this
+    (per-environment steps, the curriculum's clock)."""
     max_delta_position_m: float = 0.002
     """End-effector target move per control step for an action of 1, m (0.1 m/s)."""
     max_delta_rotation_rad: float = 0.05
@@ -358,7 +374,8 @@ class NeedleConfig:
 
     def __post_init__(self):
         check(self.task in ("lift", "handover"), "task", f"must be 'lift' or 'handover', got {self.task!r}")
-        check(self.reward_set in ("dense", "sparse"), "reward_set", f"must be 'dense' or 'sparse', got {self.reward_set!r}")
+        check(self.reward_set in ("dense", "sparse", "dense_then_sparse"), "reward_set",
+              f"must be 'dense', 'sparse' or 'dense_then_sparse', got {self.reward_set!r}")  # fmt: skip
         for name in ("ctrl_dt_s", "sim_dt_s", "max_delta_position_m", "max_delta_rotation_rad", "ik_damping",
                      "ik_position_clip_m", "ik_rotation_clip_rad", "approach_distance_m", "approach_angle_rad",
                      "grasp_distance_m", "grasp_angle_rad", "lift_height_m", "success_height_m", "approach_sigma_m",
@@ -371,6 +388,8 @@ class NeedleConfig:
         for name in ("episode_length", "lift_hold_steps", "success_hold_steps", "grasp_time_steps", "handover_hold_steps"):
             check(isinstance(getattr(self, name), int) and getattr(self, name) >= 1, name, f"must be an integer >= 1, got {getattr(self, name)!r}")
         check(self.action_rate_start_step >= 0, "action_rate_start_step", f"must be >= 0, got {self.action_rate_start_step}")
+        check(isinstance(self.sparse_from_step, int) and self.sparse_from_step >= 1, "sparse_from_step",
+              f"must be an integer >= 1 (an environment's first step is 1), got {self.sparse_from_step!r}")  # fmt: skip
         check(self.failure_height_m < 0, "failure_height_m", f"must be below the table top (< 0), got {self.failure_height_m}")
         check(self.grasp_distance_m <= self.approach_distance_m, "grasp_distance_m",
               f"{self.grasp_distance_m} exceeds approach_distance_m={self.approach_distance_m}")  # fmt: skip
@@ -390,7 +409,7 @@ class NeedleConfig:
     @property
     def reward_terms(self) -> tuple[str, ...]:
         """The names in ``info["rewards"]``."""
-        terms = DENSE_TERMS if self.reward_set == "dense" else SPARSE_TERMS
+        terms = {"dense": DENSE_TERMS, "sparse": SPARSE_TERMS, "dense_then_sparse": DENSE_THEN_SPARSE_TERMS}[self.reward_set]
         return terms + (HANDOVER_TERMS if self.task == "handover" else ())
 
     @property
@@ -470,6 +489,26 @@ def sparse_reward_terms(m: dict, cfg: NeedleConfig) -> dict[str, jax.Array]:
         "pass_target": f32(-m["receiver_distance_m"]),
         "action_rate": f32(action_rate_penalty(m["action"], m["last_action"], m["env_steps"], cfg.action_rate_start_step)),
     }
+
+
+def weighted_sum(terms: dict[str, jax.Array], cfg: NeedleConfig) -> jax.Array:
+    """sum(reward_scales.NAME x term) over ``terms``, in their order."""
+    weights = cfg.reward_weights
+    return sum(weights[name] * value for name, value in terms.items())
+
+
+def holder_rewards(m: dict, cfg: NeedleConfig) -> tuple[dict[str, jax.Array], jax.Array]:
+    """(terms, reward) of ``cfg.reward_set`` from the holder's measures ``m``. "dense_then_sparse":
+    the dense set's reward while ``m["env_steps"]`` < ``sparse_from_step``, the sparse set's from
+    it, and every term of both sets, the inactive set's 0 (module docstring)."""
+    if cfg.reward_set != "dense_then_sparse":
+        terms = (dense_reward_terms if cfg.reward_set == "dense" else sparse_reward_terms)(m, cfg)
+        return terms, weighted_sum(terms, cfg)
+    dense, sparse = dense_reward_terms(m, cfg), sparse_reward_terms(m, cfg)
+    sparse_on = m["env_steps"] >= cfg.sparse_from_step
+    zero = jnp.zeros((), jnp.float32)
+    terms = {name: jnp.where(sparse_on, sparse.get(name, zero), dense.get(name, zero)) for name in DENSE_THEN_SPARSE_TERMS}
+    return terms, jnp.where(sparse_on, weighted_sum(sparse, cfg), weighted_sum(dense, cfg))
 
 
 def handover_reward_terms(h: dict, cfg: NeedleConfig) -> dict[str, jax.Array]:
@@ -651,17 +690,16 @@ class NeedleTask(MjxTask):
             "grasp_steps": pick(grasp_steps),
             "receiver_distance_m": measures["receiver_distance_m"],
         }
-        terms = (dense_reward_terms if cfg.reward_set == "dense" else sparse_reward_terms)(arm_measures, cfg)
+        terms, reward = holder_rewards(arm_measures, cfg)
         if n == 2:
-            terms.update(handover_reward_terms({
+            staged = handover_reward_terms({
                 "phase": phase,
                 "receiver_ee_to_grasp_m": measures["ee_to_grasp_m"][1],
                 "receiver_grasp": measures["grasp"][1],
                 "target_distance_m": measures["target_distance_m"],
                 "success": success,
-            }, cfg))  # fmt: skip
-        weights = cfg.reward_weights
-        reward = sum(weights[k] * terms[k] for k in cfg.reward_terms)
+            }, cfg)  # fmt: skip
+            terms, reward = {**terms, **staged}, reward + weighted_sum(staged, cfg)
         ever = {
             "approach": jnp.maximum(info["ever"]["approach"], measures["approach"][0]),
             "grasp": jnp.maximum(info["ever"]["grasp"], measures["grasp"][0]),

@@ -120,6 +120,7 @@ def test_an_unknown_field_is_refused_with_the_closest_known_name():
         ("kinesthetic", "agent.pca_input_size"),
         ("pirl", "bc.demos_path"),
         ("pirl", "residual_ppo.base_policy_dir"),
+        ("needle", "ppo.num_iterations"),
     ],
 )
 def test_a_field_the_experiment_sets_itself_is_refused_naming_it_and_why(name, key, capsys):

@@ -1,8 +1,10 @@
 """needle_lift / needle_handover ([surgical2024handover]): the instrument-arm model, the
 subtask tests, terminations, reward terms, curriculum and the task protocol.
 
-One jitted, vmapped step of ``needle_lift`` (the test config ``LIFT``) serves every
-rollout, NUM_ENVS environments stepped NUM_STEPS times from Python:
+One jitted, vmapped step of ``needle_lift`` (the test config ``LIFT``: the dense reward set
+switched to the sparse one at env step ``SWITCH_AT``, so that one compiled step shows both
+sets and the switch) serves every rollout, NUM_ENVS environments stepped NUM_STEPS times
+from Python:
 
 - ``EXPERT_ENVS``: the scripted expert (approach, descend, close, lift and hold);
 - ``DROP_ENV``: the expert, then from ``DROP_AT`` the grip opened while the needle is up;
@@ -29,7 +31,9 @@ EXPERT_ENVS = (0, 1, 2)
 DROP_ENV, STILL_ENV, SWEEP_ENV = 3, 4, 5
 NUM_ENVS = 6
 DROP_AT = 110
-LIFT = dict(success_hold_steps=60, action_rate_start_step=30)
+SWITCH_AT = 130
+"""The first sparse env step: after the drop (DROP_AT..DROP_AT+10), so its test sees the dense set."""
+LIFT = dict(success_hold_steps=60, action_rate_start_step=30, reward_set="dense_then_sparse", sparse_from_step=SWITCH_AT)
 
 
 @pytest.fixture(scope="module")
@@ -271,12 +275,49 @@ def test_the_curriculum_clock_survives_auto_resets(task):
 
 def test_rewards_are_logged_per_term(task, run):
     records = run["records"]
-    assert set(records["rewards"]) == set(nd.DENSE_TERMS)
-    weights = task.config.reward_weights
-    composite = sum(weights[k] * records["rewards"][k] for k in nd.DENSE_TERMS)
-    np.testing.assert_allclose(records["reward"], composite, rtol=1e-5, atol=1e-5)
-    for name in nd.DENSE_TERMS:
+    assert set(records["rewards"]) == set(nd.DENSE_THEN_SPARSE_TERMS)
+    for name in nd.DENSE_THEN_SPARSE_TERMS:
         np.testing.assert_array_equal(records["metrics"][f"reward/{name}"], records["rewards"][name])
+
+
+def test_the_switch_run_pays_the_dense_set_below_its_step_and_the_sparse_set_from_it(task, run):
+    """On the compiled step (LIFT: sparse_from_step = SWITCH_AT): every step below SWITCH_AT pays
+    the dense set's terms and reward, every step from it the sparse set's, each term of the
+    inactive set exactly 0; the sparse terms are their formulas of the rollout's state."""
+    records, cfg, weights = run["records"], task.config, task.config.reward_weights
+    rewards, metrics = records["rewards"], records["metrics"]
+    sparse_on = metrics["env_steps"] >= SWITCH_AT
+    np.testing.assert_array_equal(np.argmax(sparse_on, axis=0), SWITCH_AT - 1)  # env step t + 1 at index t
+    for names, off in ((nd.DENSE_TERMS, sparse_on), (nd.SPARSE_TERMS, ~sparse_on)):
+        for name in set(names) - {"action_rate"}:  # in both sets
+            np.testing.assert_array_equal(rewards[name][off], 0.0, err_msg=name)
+    assert np.all(rewards["pass_target"][sparse_on] < 0)
+    for names, on in ((nd.DENSE_TERMS, ~sparse_on), (nd.SPARSE_TERMS, sparse_on)):
+        composite = sum(weights[k] * rewards[k] for k in names)
+        np.testing.assert_allclose(records["reward"][on], composite[on], rtol=1e-6, atol=1e-6)
+    needle = records["xpos"][:, :, task.mj_model.body("needle").id]
+    receiver_distance_m = np.linalg.norm(needle - cfg.receiver_point_m, axis=-1)
+    np.testing.assert_allclose(rewards["pass_target"][sparse_on], -receiver_distance_m[sparse_on], rtol=1e-5)
+    np.testing.assert_array_equal(rewards["lift_hold"][sparse_on], (metrics["lift_steps"] >= cfg.lift_hold_steps)[sparse_on])
+    assert rewards["lift_hold"][sparse_on].any()  # the expert holds the needle up across the switch
+    approach = 1 - np.tanh(metrics["position_error_m"] / cfg.approach_sigma_m)
+    np.testing.assert_allclose(rewards["approach"][~sparse_on], approach[~sparse_on], rtol=1e-5, atol=1e-6)
+
+
+def test_the_switch_selects_each_set_exactly_by_the_clock():
+    """The holder's terms and reward at env step k - 1 are the dense set's, at k and after the sparse set's, bit for bit."""
+    switch = nd.NeedleConfig(reward_set="dense_then_sparse", sparse_from_step=100, action_rate_start_step=50)
+    dense, sparse = nd.NeedleConfig(action_rate_start_step=50), nd.NeedleConfig(reward_set="sparse", action_rate_start_step=50)
+    assert switch.reward_terms == nd.DENSE_THEN_SPARSE_TERMS and len(set(nd.DENSE_THEN_SPARSE_TERMS)) == 15
+    for env_steps, alone in ((99.0, dense), (100.0, sparse), (101.0, sparse)):
+        m = _measures(env_steps=jnp.float32(env_steps))
+        terms, reward = nd.holder_rewards(m, switch)
+        alone_terms, alone_reward = nd.holder_rewards(m, alone)
+        assert tuple(terms) == nd.DENSE_THEN_SPARSE_TERMS and float(reward) == float(alone_reward), env_steps
+        for name in nd.DENSE_THEN_SPARSE_TERMS:
+            assert float(terms[name]) == float(alone_terms.get(name, 0.0)), (env_steps, name)
+    m = _measures(env_steps=jnp.float32(99.0))
+    assert float(nd.holder_rewards(m, dense)[1]) != float(nd.holder_rewards(m, sparse)[1])  # so the selection shows
 
 
 # -- the protocol -----------------------------------------------------------------------
@@ -348,6 +389,11 @@ def test_the_config_refuses_bad_values():
         tasks.make("needle_lift", success_hold_steps=0)
     with pytest.raises(ConfigError, match="ctrl_dt_s"):
         tasks.make("needle_lift", ctrl_dt_s=0.021)
+    for bad in (0, -5, 2.5):
+        with pytest.raises(ConfigError, match="sparse_from_step"):
+            tasks.make("needle_lift", reward_set="dense_then_sparse", sparse_from_step=bad)
+    with pytest.raises(ConfigError, match="reward_set"):
+        nd.NeedleConfig(reward_set="sparse_then_dense")
     with pytest.raises(ConfigError, match="fixes"):
         tasks.make("needle_lift", task="handover")
     assert tasks.default_config("needle_handover").task == "handover"

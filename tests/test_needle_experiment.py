@@ -1,14 +1,19 @@
-"""needle (surgical2024handover): dense vs sparse PPO on needle_lift and PPO on needle_handover, at smoke size."""
+"""needle (surgical2024handover): dense vs sparse vs dense-then-sparse PPO on needle_lift and PPO on
+needle_handover, at smoke size (whose lift arms are dense and dense_then_sparse, ``NeedleExperiment.smoke``)."""
 
 import csv
 
+import jax
 import numpy as np
+import optax
 import pytest
 
-from mjx_dex.experiments import configs
-from mjx_dex.experiments.needle import TERMINATIONS, trend, with_timeouts, write_report
+from mjx_dex.checkpoint import Checkpointer
+from mjx_dex.experiments import configs, report, runner
+from mjx_dex.experiments.needle import TERMINATIONS, training_rows, trend, with_timeouts, write_report
 from mjx_dex.experiments.run import main
 from mjx_dex.experiments.runner import final_rows
+from mjx_dex.tasks import needle as nd
 
 
 @pytest.fixture(scope="module")
@@ -42,12 +47,70 @@ def test_report_from_recorded_evaluations(tmp_path):
     assert "- lift_dense has the highest final success (0.400; lift_sparse 0.100)." in report
 
 
-def test_the_report_covers_both_reward_sets_and_the_handover(experiment_dir):
-    report = (experiment_dir / "report.md").read_text()
-    for text in ("| lift_dense |", "| lift_sparse |", "| handover |", "[surgical2024handover]", "## Against the paper"):
-        assert text in report, text
-    for image in ("subtasks.png", "terminations.png", "handover.png"):
+def test_training_rows_are_each_terms_part_of_the_return_and_the_terminations():
+    """Known values: scale x the logged episode sum; 1 - success - failure; nan where no episode ended."""
+    task = configs.needle().lift_task
+    logged = {"iteration": 1.0, "env_steps": 32.0, "seed": 0.0, "episode_end/success": 0.25, "episode_end/failure": 0.5,
+              **{f"episode_end/episode/return/{k}": 3.0 for k in nd.DENSE_TERMS}}  # fmt: skip
+    ended, none_ended = training_rows([{**logged, "train/episodes": 8.0}, {**logged, "train/episodes": 0.0}], task)
+    assert ended["return/hold"] == 6.0 and ended["return/drop"] == -30.0 and ended["return/joint_velocity"] == pytest.approx(3e-4)
+    assert (ended["success"], ended["failure"], ended["timeout"]) == (0.25, 0.5, 0.25)
+    assert set(ended) == {"iteration", "env_steps", "seed", *TERMINATIONS, *(f"return/{k}" for k in nd.DENSE_TERMS)}
+    assert all(np.isnan(none_ended[k]) for k in ended if k not in ("iteration", "env_steps", "seed"))
+
+
+def test_the_report_covers_the_smoke_arms_their_reward_terms_and_terminations(experiment_dir):
+    text = (experiment_dir / "report.md").read_text()
+    for line in ("| lift_dense |", "| lift_dense_then_sparse |", "| handover |", "[surgical2024handover]", "## Against the paper",
+                 "`sparse_from_step` = 5 of its 8 steps (32 env steps per seed", "## Reward terms and terminations over training",
+                 "![lift reward terms](lift_rewards.png)", "![handover reward terms](handover_rewards.png)",
+                 "![training terminations](training_terminations.png)"):  # fmt: skip
+        assert line in text, line
+    for image in ("subtasks.png", "terminations.png", "handover.png", "lift_rewards.png", "handover_rewards.png", "training_terminations.png"):
         assert (experiment_dir / image).exists(), image
+
+
+def test_the_switch_run_changes_reward_set_at_its_step(experiment_dir):
+    """lift_dense_then_sparse (smoke: sparse from env step 5, 4-step episodes, 4 steps per iteration):
+    iteration 1's training episodes paid only dense terms, exactly those of lift_dense (the same
+    agent and seeds, so far the same training), iteration 2's only sparse ones."""
+    def returns(run_name, terms):
+        rows = report.read_csv(str(experiment_dir / run_name / "train.csv"))
+        assert all(r["train/episodes"] == 8 for r in rows)  # one episode per environment and iteration
+        return {(r["iteration"], r["seed"]): {k: r[f"episode_end/episode/return/{k}"] for k in terms} for r in rows}
+
+    switch, dense = returns("lift_dense_then_sparse", nd.DENSE_THEN_SPARSE_TERMS), returns("lift_dense", nd.DENSE_TERMS)
+    assert sorted(switch) == [(1, 0), (1, 1), (2, 0), (2, 1)]
+    for seed in (0, 1):
+        before, after = switch[1, seed], switch[2, seed]
+        assert {k: before[k] for k in nd.DENSE_TERMS} == dense[1, seed] and before["approach"] > 0
+        assert all(before[k] == 0.0 for k in set(nd.SPARSE_TERMS) - {"action_rate"})
+        assert all(after[k] == 0.0 for k in set(nd.DENSE_TERMS) - {"action_rate"}) and after["pass_target"] < 0
+
+
+def test_the_switch_run_continues_with_the_same_parameters_and_optimiser(experiment_dir):
+    """One checkpoint lineage: at iteration 1 (dense) the switch run's parameters are lift_dense's, bit
+    for bit; iteration 2 (sparse) continued from them: Adam's step count holds the updates of both
+    iterations, the environments' clock ran on, and the parameters now differ from lift_dense's."""
+    experiments = dict(configs.smoke(configs.needle()).runs())
+
+    def checkpoints(run_name):
+        directory = experiment_dir / run_name / "checkpoints"
+        assert sorted(p.name for p in directory.iterdir()) == ["1", "2"]
+        experiment = experiments[run_name]
+        like = runner.trainer_for(experiment).abstract_state(runner.seed_keys(experiment))  # the smoke run's kept trainer
+        return [Checkpointer(str(directory)).restore_state(like, step) for step in (1, 2)]
+
+    (first, second), (dense_first, dense_second) = checkpoints("lift_dense_then_sparse"), checkpoints("lift_dense")
+    jax.tree.map(np.testing.assert_array_equal, first.params, dense_first.params)
+    agent = experiments["lift_dense_then_sparse"].agent
+    updates = agent.num_minibatches * agent.num_epochs
+    np.testing.assert_array_equal(optax.tree_utils.tree_get(first.opt_state, "count"), [updates, updates])
+    np.testing.assert_array_equal(optax.tree_utils.tree_get(second.opt_state, "count"), [2 * updates, 2 * updates])
+    np.testing.assert_array_equal(first.env_state.metrics["env_steps"], agent.unroll_length)
+    np.testing.assert_array_equal(second.env_state.metrics["env_steps"], 2 * agent.unroll_length)
+    differ = jax.tree.leaves(jax.tree.map(lambda a, b: bool(np.any(np.asarray(a) != np.asarray(b))), second.params, dense_second.params))
+    assert any(differ)  # the sparse set's update
 
 
 def test_every_run_finishes_and_its_terminations_sum_to_one(experiment_dir):
@@ -76,3 +139,9 @@ def test_bad_values_are_refused_by_name(capsys):
     assert "lift_env_steps" in capsys.readouterr().err
     assert main(["needle", "--smoke", "--handover_task.task", "lift"]) == 2
     assert "handover_task.task" in capsys.readouterr().err
+    assert main(["needle", "--smoke", "--lift_task.sparse_from_step", "9"]) == 2  # the smoke's runs take 8 steps per env
+    assert "'lift_task.sparse_from_step': 9 is beyond the run's 8 steps per environment" in capsys.readouterr().err
+    assert main(["needle", "--smoke", "--lift_task.sparse_from_step", "0"]) == 2
+    assert "'lift_task.sparse_from_step': must be an integer >= 1" in capsys.readouterr().err
+    assert main(["needle", "--smoke", "--handover_task.reward_set", "dense_then_sparse", "--handover_task.sparse_from_step", "100"]) == 2
+    assert "handover_task.sparse_from_step" in capsys.readouterr().err
