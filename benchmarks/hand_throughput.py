@@ -7,7 +7,9 @@ Measures, after warm-up, with ``jax.block_until_ready`` and the median of repeat
 1. bare physics: ``vmap(mjx.step)`` of the task's model, ``n_substeps`` physics steps
    per control step, inside a ``lax.scan`` of ``--scan-steps`` control steps;
 2. the wrapped task: the full training stack (``wrap_for_training``: divergence
-   guard, episode, auto-reset, vmap) with random actions, the same scan;
+   guard, episode, auto-reset, vmap) with random actions, the same scan
+   (``task_step_rate``: the bare task's ``vmap(step)``, no wrappers; ``model_summary``:
+   degrees of freedom, contact pairs, contacts, constraint rows, substeps, solver);
 3. PPO: seconds per jitted training iteration at each ``--ppo-envs`` count, reported
    as env steps/s, and the wall time from building the trainer to the end of the
    first training iteration (compilation included).
@@ -70,6 +72,51 @@ def wrapped_task_rate(task, num_envs: int, scan_steps: int, repeats: int) -> flo
         return jax.lax.scan(control_step, (state, rng), None, length=scan_steps)[0]
 
     return num_envs * scan_steps / time_call(run, state, jax.random.PRNGKey(1), repeats=repeats)
+
+
+def task_step_rate(task, num_envs: int, scan_steps: int, repeats: int) -> float:
+    """Env steps/s of the bare task, ``vmap(task.step)`` with random actions (no wrappers), inside a ``lax.scan``."""
+    state = jax.jit(jax.vmap(task.reset))(jax.random.split(jax.random.PRNGKey(0), num_envs))
+
+    @jax.jit
+    def run(state, rng):
+        def control_step(carry, _):
+            state, rng = carry
+            rng, action_rng = jax.random.split(rng)
+            action = jax.random.uniform(action_rng, (num_envs, task.action_size), minval=-1.0, maxval=1.0)
+            return (jax.vmap(task.step)(state, action), rng), None
+
+        return jax.lax.scan(control_step, (state, rng), None, length=scan_steps)[0]
+
+    return num_envs * scan_steps / time_call(run, state, jax.random.PRNGKey(1), repeats=repeats)
+
+
+def round_robin_rates(programs: dict, rounds: int) -> dict[str, float]:
+    """Median env steps/s of each of ``programs`` (name -> (fn, args, env steps per call)), timed
+    in turn for ``rounds`` rounds after one warm-up call each, so that a shared machine's load
+    drifts hit every program alike (used for docs/performance.md's CPU tables, issue 21)."""
+    for fn, args, _ in programs.values():
+        jax.block_until_ready(fn(*args))
+    samples = {name: [] for name in programs}
+    for _ in range(rounds):
+        for name, (fn, args, env_steps) in programs.items():
+            start = time.perf_counter()
+            jax.block_until_ready(fn(*args))
+            samples[name].append(env_steps / (time.perf_counter() - start))
+    return {name: statistics.median(rates) for name, rates in samples.items()}
+
+
+def model_summary(task) -> dict:
+    """What a physics step's cost scales with: degrees of freedom, contact pairs, the contacts and
+    constraint rows MJX allocates, substeps per control step and the solver settings."""
+    mj_model = task.mj_model
+    data = mjx.make_data(task.mjx_model)
+    return {
+        "nq": mj_model.nq, "nv": mj_model.nv, "ngeom": mj_model.ngeom, "npair": mj_model.npair,
+        "ncon": int(data._impl.ncon), "nefc": int(data._impl.nefc), "n_substeps": task.config.n_substeps,
+        "timestep_s": float(mj_model.opt.timestep), "iterations": int(mj_model.opt.iterations),
+        "ls_iterations": int(mj_model.opt.ls_iterations), "cone": mujoco.mjtCone(mj_model.opt.cone).name,
+    }  # fmt: skip
 
 
 def ppo_rate(task, num_envs: int, unroll_length: int, iterations: int, agent_name: str = "ppo") -> dict:

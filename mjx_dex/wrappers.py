@@ -191,6 +191,15 @@ class EpisodeWrapper(Wrapper):
     ``metrics["episode/return/NAME"]`` for each reward component in
     ``info["rewards"]``, and ``metrics["episode/length"]`` (the values of the episode
     so far, this step included).
+
+    ``episode/return/NAME`` is the component's contribution to the return,
+    ``reward_weights[NAME] * info["rewards"][NAME]`` summed over the episode, where the
+    environment declares ``reward_weights`` (a dict over its components, read through
+    the wrappers inside this one): a task whose ``reward`` is exactly
+    sum_NAME w_NAME r_NAME declares it, so the logged parts add up to
+    ``episode/return``. An environment without ``reward_weights`` (or with None: its
+    reward is not such a sum) gets each raw component summed, weight 1.
+    ``info["rewards"]`` itself stays raw (learners with their own coefficients read it).
     The same running values also appear as Brax's ``info["episode_metrics"]``
     (``sum_reward``, ``length``) with ``info["episode_done"]``, which Brax's trainers read.
     """
@@ -201,8 +210,21 @@ class EpisodeWrapper(Wrapper):
         super().__init__(env)
         self.episode_length = episode_length
 
+    def component_weights(self, names) -> dict[str, float]:
+        """The weight ``episode/return/NAME`` sums each of the components ``names`` with (class docstring)."""
+        weights = getattr(self.env, "reward_weights", None)
+        if weights is None:
+            return {name: 1.0 for name in names}
+        missing = sorted(set(names) - set(weights))
+        if missing:
+            raise ValueError(f"EpisodeWrapper: the reward_weights of {type(self.unwrapped).__name__} lack the components {missing}")
+        return {name: weights[name] for name in names}
+
     def reset(self, rng: jax.Array) -> State:
-        state = self.env.reset(rng)
+        return self.start(self.env.reset(rng))
+
+    def start(self, state: State) -> State:
+        """A fresh episode's bookkeeping on ``state``, a reset state of the wrapped environment."""
         zero = jnp.zeros((), jnp.float32)
         component_returns = {f"episode/return/{k}": zero for k in state.info.get("rewards", {})}
         metrics = {**state.metrics, "episode/return": zero, **component_returns, "episode/length": zero}
@@ -222,10 +244,12 @@ class EpisodeWrapper(Wrapper):
         truncation = ((steps >= self.episode_length) & (next_state.done == 0.0)).astype(jnp.float32)
         done = jnp.maximum(next_state.done, truncation)
         running = lambda name, value: state.metrics[name] * (1.0 - new_episode) + value
+        components = next_state.info.get("rewards", {})
+        weights = self.component_weights(components)
         metrics = {
             **next_state.metrics,
             "episode/return": running("episode/return", next_state.reward),
-            **{f"episode/return/{k}": running(f"episode/return/{k}", v) for k, v in next_state.info.get("rewards", {}).items()},
+            **{f"episode/return/{k}": running(f"episode/return/{k}", weights[k] * v) for k, v in components.items()},
             "episode/length": steps,
         }
         info = self._info(next_state.info, steps, truncation, done, metrics)

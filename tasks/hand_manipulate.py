@@ -183,6 +183,11 @@ class HandManipulate(MjxTask):
     def observation_size(self) -> dict[str, tuple[int, ...]]:
         return {"state": (72,), "privileged_state": (87,)}
 
+    @property
+    def reward_weights(self) -> dict[str, float]:
+        """``reward = sum(w[k] * info["rewards"][k])`` exactly (the episode wrapper logs each part)."""
+        return {"ext": self.config.ext_weight, "hand": self.config.hand_weight}
+
     def reset(self, rng: jax.Array) -> State:
         joint_rng, pose_rng, yaw_rng, goal_rng, next_rng = jax.random.split(rng, 5)
         cfg = self.config

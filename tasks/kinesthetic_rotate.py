@@ -227,6 +227,15 @@ class KinestheticRotate(MjxTask):
         state = PROPRIO_SIZE + (KINESTHETIC_SIZE if self.config.observation == "proprio_kin" else 0)
         return {"state": (state,), "privileged_state": (PROPRIO_SIZE + KINESTHETIC_SIZE + 26,)}
 
+    @property
+    def reward_weights(self) -> dict[str, float]:
+        """The w_i of ``reward = sum(w[k] * info["rewards"][k])`` (module docstring; the episode wrapper logs each part)."""
+        cfg = self.config
+        return {
+            "rotation": cfg.rotation_weight, "fall": cfg.fall_weight, "table_contact": cfg.table_contact_weight,
+            "velocity": cfg.velocity_weight, "distance": cfg.distance_weight, "goal": cfg.goal_weight,
+        }  # fmt: skip
+
     def with_objects(self, mass_kg: jax.Array, com_m: jax.Array) -> "KinestheticRotate":
         """Copy of this task drawing its objects from another table ((n,) masses, (n, 3) CoMs).
 
@@ -302,10 +311,7 @@ class KinestheticRotate(MjxTask):
             "goal": reached.astype(jnp.float32),
         }
         rewards = {k: v.astype(jnp.float32) for k, v in rewards.items()}
-        weights = {
-            "rotation": cfg.rotation_weight, "fall": cfg.fall_weight, "table_contact": cfg.table_contact_weight,
-            "velocity": cfg.velocity_weight, "distance": cfg.distance_weight, "goal": cfg.goal_weight,
-        }  # fmt: skip
+        weights = self.reward_weights
         reward = sum(weights[k] * rewards[k] for k in rewards)
 
         rng, goal_rng = jax.random.split(info["rng"])

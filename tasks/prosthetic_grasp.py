@@ -10,7 +10,8 @@ two joints coupled 1 : 1.1 by a joint equality, one position servo per digit, 10
 finger joints and 5 finger actuators) on a wrist that slides in x, y, z over a table
 and turns about the vertical; five objects (``OBJECT_NAMES``): a 50 mm box, an upright
 cylinder, a sphere, a thin plate standing on its edge and a large box. Control at
-25 Hz (``ctrl_dt_s``), physics at 200 Hz (``sim_dt_s``, 8 substeps).
+25 Hz (``ctrl_dt_s``), physics at 100 Hz (``sim_dt_s``, 4 substeps; 200 Hz and 8 substeps
+before issue 21, for throughput: the scene's header gives the measurements).
 
 Objects. Each episode draws one object uniformly from ``objects`` (``reset``; or
 ``reset_with_object`` for a chosen one), stands it on the table at a uniformly random
@@ -34,17 +35,21 @@ motion primitives +x, -x, +y, -y, up (+z), down (-z), rotate + (yaw +), rotate -
 close, open, stay; each is a full-scale increment (+-1) of one control, stay is all
 zeros. DQN reads it through ``mjx_dex.agents.acting.discrete_action_table``.
 
-Observations (float32): ``"state"`` (54) = wrist joint positions (x, y, z m, yaw rad)
-(4) and velocities (4); finger joint angles, (mcp, pip) of th, if, mf, rf, lf (10) and
-velocities (10); the five targets (5); object centre minus the hand's grasp centre
-(site ``grasp_center``, 45 mm below the palm) in the world frame (3); object
-quaternion (4); object linear and angular velocity (6); object one-hot over
-``OBJECT_NAMES`` (5); object lift above its resting height (1); height still to go,
-max(0, resting height + ``lift_height_m`` - height) (1); hold progress, consecutive
-lifted steps / ``hold_steps`` (1). ``"privileged_state"`` (73) adds the five fingertip
-positions relative to the object centre (15), the object's half-extents (3, m) and its
-mass (1, kg). With ``observation="state_depth"`` there is also ``"depth"``, an
-(H, W) = ``depth_resolution`` image from a wrist camera: rays are cast with
+Observations (float32): ``"proprio"`` (33) is what a prosthesis knows of itself: wrist
+joint positions (x, y, z m, yaw rad) (4) and velocities (4); finger joint angles, (mcp,
+pip) of th, if, mf, rf, lf (10) and velocities (10); the five targets (5). It holds
+nothing of the object (no pose, identity, lift or hold progress), so a policy on
+``"proprio"`` and ``"depth"`` perceives the object only through the wrist camera.
+``"state"`` (54) = ``"proprio"``, then the object centre minus the hand's grasp centre
+(site ``grasp_center``, 45 mm below the palm) in the world frame (3); object quaternion
+(4); object linear and angular velocity (6); object one-hot over ``OBJECT_NAMES`` (5);
+object lift above its resting height (1); height still to go, max(0, resting height +
+``lift_height_m`` - height) (1); hold progress, consecutive lifted steps / ``hold_steps``
+(1): an ablation that gives the policy the object's identity and exact pose, which a
+prosthesis does not measure. ``"privileged_state"`` (73, the critics' input) adds the
+five fingertip positions relative to the object centre (15), the object's half-extents
+(3, m) and its mass (1, kg). With ``observation="state_depth"`` there is also
+``"depth"``, an (H, W) = ``depth_resolution`` image from a wrist camera: rays are cast with
 ``mujoco.mjx.ray`` from the site ``palm_center`` (on the palm's underside, its z axis
 pointing out of the palm, i.e. down when the wrist is level) through the centres of an
 H x W grid of pixels spanning ``depth_fov_deg`` in both directions (a pinhole camera
@@ -58,34 +63,66 @@ never occludes the view. All observations, the depth included, are of the state 
 the step (kinematics recomputed after the last substep).
 
 Reward (``odeyemi2024prosthetic`` Section 3.5, our reading; the weights are the config's
-one ``reward_scales`` section, the components are in ``info["rewards"]``, and
-``reward`` = sum over components of scale x component):
+one ``reward_scales`` section, also ``reward_weights``; the raw components are in
+``info["rewards"]``; ``reward`` = sum over components of scale x component). The paper
+names a distance penalty "to move the object towards the target position", a lift bonus
+"when the arm lifts the object by the desired amount" and a random exploration
+component. A distance penalty alone made hovering next to the object a local optimum
+(issue 21: PPO and DQN brought the grasp centre within 1.5-1.8 cm of the object in 2 M
+steps and never closed), since closing the hand on the object earned nothing until the
+object was 0.1 m up. So the distance to the target is read in stages, each paying for
+the next step towards it: reach the object, close on it, raise it:
 
+- ``approach`` the distance (m) from the grasp centre to the object centre (scale < 0);
+- ``grasp`` the fraction of the five digits touching the object (a penetrating contact of
+  a digit's proximal or distal link with the object in the last substep): 0 while
+  hovering, 1 for a full power grasp; it pays for closing on the object;
+- ``height`` the height gained while held (m): min(max(lift, 0), ``lift_height_m``) while the
+  thumb and at least one finger touch the object (an opposed grasp), else 0; it pays
+  for every millimetre of the lift, not only for its end;
 - ``lift`` 1 on each step where the object is lifted: its centre at least
   ``lift_height_m`` above its resting height and within ``held_distance_m`` of the
-  grasp centre (so a flung object does not count); the paper's lift bonus "when the arm
-  lifts the object by the desired amount";
+  grasp centre (so a flung object does not count); the paper's lift bonus;
 - ``success`` 1 on the step the object has been lifted for ``hold_steps`` consecutive
-  steps; the episode terminates there (``done`` = 1). Its default scale, 100, is at
-  least ``episode_length`` x the ``lift`` scale, so collecting lift bonuses while never
-  finishing pays less than finishing;
-- ``distance`` the distance (m) from the grasp centre to the object centre plus the
-  height still to go (above): the paper's distance penalty "to move the object towards
-  the target position" (negative scale);
-- ``exploration`` the paper's "random exploration component": a standard normal draw
-  from the key ``info["rng"]`` carried in the state (split at every step), i.e. a pure
-  function of (state, action, key), zero-mean (it leaves expected returns unchanged)
-  and reproducible: the same reset key and actions give the same rewards. Scale 0
-  disables it.
+  steps; the episode terminates there (``done`` = 1);
+- ``exploration`` the paper's random exploration component read as a count-based novelty
+  bonus 1 / sqrt(N), N the number of visits this episode (this step's included) to the
+  cell of (wrist x, y, z, closure) the hand is in after the step: cubes of
+  ``exploration_cell_m`` (0.05 m: 10 x 10 x 8 cells over the wrist's range) times two
+  closure bins (target closure below or above 0.5), 1600 cells counted in
+  ``info["visits"]`` (int32, reset with the episode: an episodic count, so a hand that
+  stays put earns 1 / sqrt(N) less each step and one that goes somewhere new earns
+  the full bonus). A pure function of the state (the table is part of it) and the
+  action; the paper's "encourages the agent to take actions that it has not taken
+  before", which zero-mean noise would not do in expectation.
+
+Scales (``RewardScales``, per control step): approach -1 /m, grasp 0.5, height 5 /m (0.5
+at the full lift), lift 1, success 200, exploration 0.05. Hovering with the grasp centre
+1.6 cm from a box pays -0.016 (+ a decaying exploration bonus); a five-digit grasp pays
+0.5 more, an opposed grasp raised the full height another 0.5, a lifted step another 1:
+each stage pays more per step than the one before (along the scripted grasp of every
+object: close 0.37-0.46, lift 0.68-0.83, hold 1.94-2.01 against hovering -0.010 to
+-0.035; docs/tasks/prosthetic_grasp.md). The config refuses a success scale below
+``episode_length`` x (lift + grasp + height x ``lift_height_m``), the most the dense terms
+can pay in an episode, so no way of collecting them (lifting to just below the
+threshold, dropping and relifting) pays more than finishing; and an exploration scale
+above 0.1 x success / ``episode_length``, so novelty is worth at most a tenth of the
+success bonus over an episode (default: at most 0.05 per step and 5 per episode, a
+tenth of a five-digit grasp per step).
 
 Metrics (float32 scalars): ``success``, ``object/NAME`` (1 if the episode drew object
 NAME) and ``success/NAME`` (success times that) for every NAME of ``OBJECT_NAMES``, so
 that batch means give per-object success rates (mean ``success/NAME`` over mean
 ``object/NAME``), ``lift_height_m``, ``object_id`` (index into ``OBJECT_NAMES``),
-``palm_object_distance_m``, ``held_steps``, ``dropped`` (1 while an object that was
-lifted this episode has fallen back below half the lift height), and
+``palm_object_distance_m``, ``digits_touching`` (0-5), ``held_steps``, ``dropped`` (1 while
+an object that was lifted this episode has fallen back below half the lift height), and
 ``reward/NAME`` for each component. Episodes end by success (terminal) or by the
 EpisodeWrapper's time-out at ``episode_length`` steps (truncation).
+
+Scripted grasp: ``expert_action(state)`` approaches (above the object, turned to its
+narrow side, then down to the grasp height), closes, lifts 0.15 m and holds, reading
+only the state (its phase from the targets in ``info["target"]``); it lifts every
+object.
 """
 
 import dataclasses
@@ -102,25 +139,33 @@ from mujoco import mjx
 from mjx_dex import math as qmath
 from mjx_dex.config import check
 from mjx_dex.domain import WrapperConfig
-from mjx_dex.task import MjxTask, State, check_action_shape
+from mjx_dex.task import MjxTask, State, check_action_shape, observation_slices
 
 OBJECT_NAMES = ("box", "cylinder", "sphere", "thin_box", "large_box")
 WRIST_JOINTS = ("wrist_x", "wrist_y", "wrist_z", "wrist_yaw")
 DIGITS = ("th", "if", "mf", "rf", "lf")
 FINGER_JOINTS = tuple(f"{d}_{j}" for d in DIGITS for j in ("mcp", "pip"))
 ACTION_SIZE = 5
-STATE_FIELDS = (
-    ("wrist_qpos", 4), ("wrist_qvel", 4), ("finger_qpos", 10), ("finger_qvel", 10), ("target", 5),
+PROPRIO_FIELDS = (("wrist_qpos", 4), ("wrist_qvel", 4), ("finger_qpos", 10), ("finger_qvel", 10), ("target", 5))
+"""The blocks of ``obs["proprio"]``, the first blocks of ``obs["state"]`` (module docstring)."""
+STATE_FIELDS = PROPRIO_FIELDS + (
     ("object_to_grasp", 3), ("object_quat", 4), ("object_velocity", 6), ("object_one_hot", 5),
     ("lift", 1), ("height_to_go", 1), ("hold_progress", 1),
 )  # fmt: skip
 """The blocks of ``obs["state"]`` in order, with their sizes (module docstring)."""
-STATE_SLICES = {name: slice(int(start), int(start) + size) for (name, size), start in zip(STATE_FIELDS, np.cumsum([0] + [n for _, n in STATE_FIELDS]))}
+STATE_SLICES = observation_slices(STATE_FIELDS)
+PROPRIO_SIZE = sum(size for _, size in PROPRIO_FIELDS)
 STATE_SIZE = sum(size for _, size in STATE_FIELDS)
 PRIVILEGED_SIZE = STATE_SIZE + 19
-REWARD_TERMS = ("lift", "success", "distance", "exploration")
+REWARD_TERMS = ("approach", "grasp", "height", "lift", "success", "exploration")
 DEPTH_GEOMGROUP = (1, 0, 1, 0, 0, 0)
 """Geom groups the depth camera sees: 0 (table, objects) and 2 (ray proxies), not 1 (the hand)."""
+CLOSURE_BINS = 2
+"""Closure bins of the exploration count table: target closure below / at or above 0.5."""
+PALM_CLEARANCE_M = 0.036
+"""``expert_action`` closes with the palm origin this far above the object's top (its underside 12 mm above)."""
+LIFT_MARGIN_M = 0.05
+"""``expert_action`` raises the wrist target this far beyond ``lift_height_m``."""
 
 DISCRETE_ACTION_NAMES = ("+x", "-x", "+y", "-y", "up", "down", "rotate+", "rotate-", "close", "open", "stay")
 DISCRETE_ACTIONS = np.array(
@@ -141,19 +186,23 @@ DISCRETE_ACTIONS = np.array(
 class RewardScales:
     """Weight of each reward component (module docstring): ``reward = sum(scale * term)``."""
 
+    approach: float = -1.0
+    """Per metre of grasp-centre-to-object distance (a penalty: <= 0)."""
+    grasp: float = 0.5
+    """Per step with all five digits touching the object (times the fraction touching)."""
+    height: float = 5.0
+    """Per metre of height gained while held, up to lift_height_m (0.5 per step at 0.1 m)."""
     lift: float = 1.0
-    """Per lifted step."""
-    success: float = 100.0
-    """Once, at the terminal step; at least episode_length x lift, so finishing pays most."""
-    distance: float = -1.0
-    """Per metre of grasp-centre-to-object distance plus height still to go (a penalty: <= 0)."""
-    exploration: float = 0.01
-    """Times a standard normal draw; 0 disables the term."""
+    """Per lifted step (the paper's lift bonus)."""
+    success: float = 200.0
+    """Once, at the terminal step; at least episode_length x (lift + grasp + height x lift_height_m)."""
+    exploration: float = 0.05
+    """Times the count bonus 1 / sqrt(N) (<= 1 per step); at most 0.1 x success / episode_length; 0 disables it."""
 
     def __post_init__(self):
-        for name in ("lift", "success", "exploration"):
+        for name in ("grasp", "height", "lift", "success", "exploration"):
             check(getattr(self, name) >= 0, f"reward_scales.{name}", f"must be >= 0, got {getattr(self, name)}")
-        check(self.distance <= 0, "reward_scales.distance", f"is a penalty scale, must be <= 0, got {self.distance}")
+        check(self.approach <= 0, "reward_scales.approach", f"is a penalty scale, must be <= 0, got {self.approach}")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -165,11 +214,11 @@ class ProstheticGraspConfig:
     objects: tuple[str, ...] = OBJECT_NAMES
     """Objects drawn (uniformly) per episode, a subset of ``OBJECT_NAMES``."""
     observation: Literal["state", "state_depth"] = "state"
-    """``state``: "state" and "privileged_state"; ``state_depth`` adds the "depth" image."""
+    """``state``: "proprio", "state" and "privileged_state"; ``state_depth`` adds the "depth" image."""
     ctrl_dt_s: float = 0.04
     """Control period, s (25 Hz)."""
-    sim_dt_s: float = 0.005
-    """Physics timestep, s; ctrl_dt_s must be a whole multiple of it (8 substeps)."""
+    sim_dt_s: float = 0.01
+    """Physics timestep, s; ctrl_dt_s must be a whole multiple of it (4 substeps; 0.005 gives 8)."""
     episode_length: int = 100
     """Control steps per episode before time-out (4 s; applied by the episode wrapper)."""
     lift_height_m: float = 0.1
@@ -191,7 +240,9 @@ class ProstheticGraspConfig:
     grasp_step: float = 0.08
     """Grasp closure change per control step for an action of 1 (closure in [0, 1]: 0.5 s to close)."""
     reward_scales: RewardScales = RewardScales()
-    """The weights of the reward components, in one place (``--task.reward_scales.lift 2``)."""
+    """The weights of the reward components, in one place (``--task.reward_scales.grasp 1``)."""
+    exploration_cell_m: float = 0.05
+    """Edge of the cubic wrist-position cells of the exploration count table, m."""
     depth_resolution: tuple[int, int] = (16, 16)
     """(H, W) pixels of the depth image."""
     depth_fov_deg: float = 60.0
@@ -224,6 +275,15 @@ class ProstheticGraspConfig:
         check(abs(x) <= 0.25 and abs(y) <= 0.25 and 0.15 <= z <= 0.4, "wrist_start_m",
               f"needs |x|, |y| <= 0.25 m and z in [0.15, 0.4] m (above every object), got {self.wrist_start_m}")  # fmt: skip
         check(isinstance(self.reward_scales, RewardScales), "reward_scales", f"needs a RewardScales, got {self.reward_scales!r}")
+        scales = self.reward_scales
+        dense = self.episode_length * (scales.lift + scales.grasp + scales.height * self.lift_height_m)
+        check(scales.success >= dense, "reward_scales.success",
+              f"{scales.success} pays less than the dense terms can in an episode: episode_length x (lift + grasp + "
+              f"height x lift_height_m) = {dense:g}, so not finishing would pay more")  # fmt: skip
+        novelty = 0.1 * scales.success / self.episode_length
+        check(scales.exploration <= novelty, "reward_scales.exploration",
+              f"{scales.exploration} exceeds 0.1 x success / episode_length = {novelty:g}: novelty would outweigh the task")  # fmt: skip
+        check(0.0 < self.exploration_cell_m <= 0.4, "exploration_cell_m", f"must be in (0, 0.4] m, got {self.exploration_cell_m}")
         check(
             len(self.depth_resolution) == 2 and all(isinstance(n, int) and n >= 1 for n in self.depth_resolution),
             "depth_resolution",
@@ -272,6 +332,9 @@ class ProstheticGrasp(MjxTask):
         self._target_high = jnp.array([*ctrl_high[:4], 1.0], jnp.float32)
         self._finger_closed = jnp.array(ctrl_high[4:], jnp.float32)
         self._target_step = jnp.array([config.wrist_step_m] * 3 + [config.yaw_step_rad, config.grasp_step], jnp.float32)
+        # the exploration count table: cubes of exploration_cell_m over the wrist's range, x closure bins
+        self._cell_low = jnp.array(ctrl_low[:3], jnp.float32)
+        self._cell_shape = (*(math.ceil((hi - lo) / config.exploration_cell_m - 1e-6) for lo, hi in zip(ctrl_low[:3], ctrl_high[:3])), CLOSURE_BINS)
 
         bodies = [self.name_to_id(obj.mjOBJ_BODY, name) for name in OBJECT_NAMES]
         joints = [self.name_to_id(obj.mjOBJ_JOINT, f"{name}_root") for name in OBJECT_NAMES]
@@ -289,6 +352,12 @@ class ProstheticGrasp(MjxTask):
         if np.any(gravcomp[bodies] != 1.0) or not np.all(gravcomp[1 : min(bodies)] == 1.0):
             raise ValueError(f"{self.name}: the model must compensate gravity on the hand and on every (parked) object")
         self._base_gravcomp = jnp.array(gravcomp)
+        # contacts: which object (index into OBJECT_NAMES) and which digit (into DIGITS) each geom is, -1 if none
+        geom_object, geom_digit = np.full(mj_model.ngeom, -1, np.int32), np.full(mj_model.ngeom, -1, np.int32)
+        geom_object[geoms] = np.arange(len(OBJECT_NAMES))
+        for i, digit in enumerate(DIGITS):
+            geom_digit[[self.name_to_id(obj.mjOBJ_GEOM, f"{digit}_{link}") for link in ("proximal", "distal")]] = i
+        self._geom_object, self._geom_digit = jnp.array(geom_object), jnp.array(geom_digit)
 
         self._grasp_site = self.name_to_id(obj.mjOBJ_SITE, "grasp_center")
         self._camera_site = self.name_to_id(obj.mjOBJ_SITE, "palm_center")
@@ -304,10 +373,15 @@ class ProstheticGrasp(MjxTask):
 
     @property
     def observation_size(self) -> dict[str, tuple[int, ...]]:
-        sizes = {"state": (STATE_SIZE,), "privileged_state": (PRIVILEGED_SIZE,)}
+        sizes = {"proprio": (PROPRIO_SIZE,), "state": (STATE_SIZE,), "privileged_state": (PRIVILEGED_SIZE,)}
         if self.config.observation == "state_depth":
             sizes["depth"] = tuple(self.config.depth_resolution)
         return sizes
+
+    @property
+    def reward_weights(self) -> dict[str, float]:
+        """``reward = sum(w[k] * info["rewards"][k])`` exactly (the episode wrapper logs each part)."""
+        return self.config.reward_weights
 
     def reset(self, rng: jax.Array) -> State:
         choice_rng, reset_rng = jax.random.split(rng)
@@ -317,7 +391,7 @@ class ProstheticGrasp(MjxTask):
     def reset_with_object(self, rng: jax.Array, object_id: jax.Array) -> State:
         """``reset`` with the object chosen: ``object_id`` indexes ``OBJECT_NAMES`` (may be traced)."""
         cfg = self.config
-        position_rng, yaw_rng, next_rng = jax.random.split(rng, 3)
+        position_rng, yaw_rng = jax.random.split(rng)
         object_id = jnp.asarray(object_id, jnp.int32)
         xy = jax.random.uniform(position_rng, (2,), minval=-cfg.position_range_m, maxval=cfg.position_range_m)
         yaw = jax.random.uniform(yaw_rng, (), minval=-cfg.yaw_range_rad, maxval=cfg.yaw_range_rad)
@@ -328,12 +402,14 @@ class ProstheticGrasp(MjxTask):
         data = self._init_data.replace(qpos=qpos, qvel=jnp.zeros(self.mjx_model.nv), ctrl=self._ctrl(target))
         data = mjx.kinematics(self.mjx_model, data)
         zero = jnp.zeros((), jnp.float32)
+        # the start counts as the episode's first visit of its cell
+        _, visits = self.count_bonus(jnp.zeros(math.prod(self._cell_shape), jnp.int32), self.visit_cell(data, target))
         info = {
-            "rng": next_rng,
             "object_id": object_id,
             "target": target,
             "held_steps": zero,
             "was_lifted": zero,
+            "visits": visits,
             "rewards": {name: zero for name in REWARD_TERMS},
         }
         measures = self._measures(data, object_id)
@@ -354,16 +430,16 @@ class ProstheticGrasp(MjxTask):
         success = (held_steps >= cfg.hold_steps).astype(jnp.float32)
         was_lifted = jnp.maximum(info["was_lifted"], lifted.astype(jnp.float32))
         dropped = was_lifted * (measures["lift_m"] < 0.5 * cfg.lift_height_m)
-        rng, exploration_rng = jax.random.split(info["rng"])
-        rewards = self._reward_terms(measures, lifted, success, exploration_rng, action)
+        novelty, visits = self.count_bonus(info["visits"], self.visit_cell(data, target))
+        rewards = self._reward_terms(measures, lifted, success, novelty)
         weights = cfg.reward_weights
         reward = sum(weights[k] * rewards[k] for k in REWARD_TERMS)
         info = {
             **info,
-            "rng": rng,
             "target": target,
             "held_steps": held_steps.astype(jnp.float32),
             "was_lifted": was_lifted,
+            "visits": visits,
             "rewards": rewards,
         }
         return State(
@@ -375,6 +451,32 @@ class ProstheticGrasp(MjxTask):
             info,
         )
 
+    def expert_action(self, state: State) -> jax.Array:
+        """(5,) scripted grasp, a function of ``state`` alone (module docstring): above the object
+        with the hand open and the grasp axis (hand x) turned to the object's narrow side (the
+        boxes' y axis for thin_box and large_box, either axis for the cube), down to the grasp
+        height (palm origin ``PALM_CLEARANCE_M`` above the top), close once there, lift
+        ``LIFT_MARGIN_M`` beyond ``lift_height_m`` once the closure target is full and the
+        digits have stopped, hold. Once closing, the wrist's x, y and yaw targets stay where
+        they are; the closure target and the wrist's z target carry the phase."""
+        cfg, info, data = self.config, state.info, state.pipeline_state
+        object_id, target = info["object_id"], info["target"]
+        position, quat = self.object_pose(data, object_id)
+        yaw = 2.0 * jnp.arctan2(quat[3], quat[0])
+        half_turn = _wrap_angle(yaw + jnp.pi / 2, jnp.pi)
+        grasp_yaw = jnp.stack([_wrap_angle(yaw, jnp.pi / 2), 0.0, 0.0, half_turn, half_turn])[object_id]
+        grasp_z = 2.0 * self._object_rest_height[object_id] + PALM_CLEARANCE_M
+        wrist = data.qpos[self._wrist_qpos_adr]
+        off_axis = jnp.linalg.norm(wrist[:2] - position[:2])
+        aligned = (off_axis < 0.005) & (jnp.abs(wrist[2] - grasp_z) < 0.003) & (jnp.abs(_wrap_angle(wrist[3] - grasp_yaw, 2 * jnp.pi)) < 0.05)
+        closing = target[4] > 0.0
+        settled = (target[4] >= 1.0) & (jnp.max(jnp.abs(data.qvel[self._finger_qvel_adr])) < 0.5)
+        lifting = closing & (settled | (target[2] > grasp_z + 0.005))
+        reach = jnp.stack([position[0], position[1], jnp.where(off_axis > 0.01, grasp_z + 0.08, grasp_z), grasp_yaw, aligned.astype(jnp.float32)])
+        hold = target.at[2].set(jnp.where(lifting, grasp_z + cfg.lift_height_m + LIFT_MARGIN_M, grasp_z)).at[4].set(1.0)
+        wanted = jnp.where(closing, hold, reach)
+        return jnp.clip((wanted - target) / self._target_step, -1.0, 1.0)
+
     # -- pieces -------------------------------------------------------------------
 
     def episode_model(self, object_id: jax.Array) -> mjx.Model:
@@ -383,23 +485,33 @@ class ProstheticGrasp(MjxTask):
         gravcomp = gravcomp.at[self._object_bodies[object_id]].set(0.0)
         return self.mjx_model.replace(body_gravcomp=gravcomp)
 
-    def _reward_terms(self, measures, lifted, success, exploration_rng, action) -> dict[str, jax.Array]:
-        """The reward components (module docstring), float32 scalars."""
+    def _reward_terms(self, measures, lifted, success, novelty) -> dict[str, jax.Array]:
+        """The raw reward components (module docstring), float32 scalars."""
+        touching = measures["digits_touching"]
+        held = (touching[0] > 0) & (jnp.sum(touching[1:]) > 0)  # the thumb opposes at least one finger
         return {
+            "approach": measures["palm_object_distance_m"].astype(jnp.float32),
+            "grasp": jnp.mean(touching).astype(jnp.float32),
+            "height": (held * jnp.clip(measures["lift_m"], 0.0, self.config.lift_height_m)).astype(jnp.float32),
             "lift": lifted.astype(jnp.float32),
             "success": success,
-            "distance": (measures["palm_object_distance_m"] + measures["height_to_go_m"]).astype(jnp.float32),
-            "exploration": self.exploration_term(exploration_rng, action),
+            "exploration": novelty,
         }
 
-    @staticmethod
-    def exploration_term(rng: jax.Array, action: jax.Array) -> jax.Array:
-        """The paper's random exploration component: a standard normal draw from ``rng``.
+    def visit_cell(self, data: mjx.Data, target: jax.Array) -> jax.Array:
+        """Index into ``info["visits"]`` of the cell of the wrist position (m) and the closure target."""
+        shape = jnp.array(self._cell_shape)
+        cube = jnp.floor((data.qpos[self._wrist_qpos_adr[:3]] - self._cell_low) / self.config.exploration_cell_m).astype(jnp.int32)
+        cell = jnp.concatenate([cube, (target[4] >= 0.5).astype(jnp.int32)[None]])
+        cell = jnp.clip(cell, 0, shape - 1)
+        return jnp.sum(cell * jnp.cumprod(shape[::-1])[::-1] // shape)
 
-        Zero-mean and independent of ``action`` (kept in the signature: the component is a
-        pure function of the state's key and the action), so it changes no expected return."""
-        del action
-        return jax.random.normal(rng, (), jnp.float32)
+    @staticmethod
+    def count_bonus(visits: jax.Array, cell: jax.Array) -> tuple[jax.Array, jax.Array]:
+        """(1 / sqrt(N), visits with ``cell``'s count N raised by one): the exploration term of a
+        visit to ``cell`` (module docstring), float32, in (0, 1]."""
+        visits = visits.at[cell].add(1)
+        return jax.lax.rsqrt(visits[cell].astype(jnp.float32)), visits
 
     def _ctrl(self, target: jax.Array) -> jax.Array:
         """Actuator controls: the wrist targets, then closure x full closure for every digit."""
@@ -409,6 +521,14 @@ class ProstheticGrasp(MjxTask):
         """(position, unit quaternion) of object ``object_id``."""
         pose = jax.lax.dynamic_slice(data.qpos, (self._object_qpos_adr[object_id],), (7,))
         return pose[:3], qmath.quat_normalize(pose[3:])
+
+    def digits_touching(self, data: mjx.Data, object_id: jax.Array) -> jax.Array:
+        """(5,) float32, 1 where the digit (``DIGITS`` order) touches object ``object_id``: a
+        penetrating contact of its proximal or distal link with the object in the last substep."""
+        contact = getattr(data, "_impl", data).contact
+        digit = jnp.max(self._geom_digit[contact.geom], axis=1)
+        touches = (contact.dist < 0.0) & (jnp.max(self._geom_object[contact.geom], axis=1) == object_id)
+        return jnp.any(touches[:, None] & (digit[:, None] == jnp.arange(len(DIGITS))), axis=0).astype(jnp.float32)
 
     def _measures(self, data: mjx.Data, object_id: jax.Array) -> dict[str, jax.Array]:
         position, quat = self.object_pose(data, object_id)
@@ -423,6 +543,7 @@ class ProstheticGrasp(MjxTask):
             "palm_object_distance_m": jnp.linalg.norm(position - grasp_center),
             "lift_m": lift,
             "height_to_go_m": jnp.maximum(self.config.lift_height_m - lift, 0.0),
+            "digits_touching": self.digits_touching(data, object_id),
         }
 
     def _metrics(self, measures, info, success, dropped) -> dict[str, jax.Array]:
@@ -435,6 +556,7 @@ class ProstheticGrasp(MjxTask):
             "lift_height_m": measures["lift_m"].astype(jnp.float32),
             "object_id": info["object_id"].astype(jnp.float32),
             "palm_object_distance_m": measures["palm_object_distance_m"].astype(jnp.float32),
+            "digits_touching": jnp.sum(measures["digits_touching"]),
             "held_steps": info["held_steps"].astype(jnp.float32),
             "dropped": dropped.astype(jnp.float32),
             **{f"reward/{k}": v for k, v in info["rewards"].items()},
@@ -442,12 +564,15 @@ class ProstheticGrasp(MjxTask):
 
     def _observations(self, data: mjx.Data, measures, info) -> dict[str, jax.Array]:
         object_id = info["object_id"]
-        state = jnp.concatenate([
+        proprio = jnp.concatenate([
             data.qpos[self._wrist_qpos_adr],
             data.qvel[self._wrist_qvel_adr],
             data.qpos[self._finger_qpos_adr],
             data.qvel[self._finger_qvel_adr],
             info["target"],
+        ])  # fmt: skip
+        state = jnp.concatenate([
+            proprio,
             measures["object_to_grasp"],
             measures["object_quat"],
             measures["object_velocity"],
@@ -458,7 +583,7 @@ class ProstheticGrasp(MjxTask):
         ])  # fmt: skip
         tips = (data.site_xpos[self._tip_sites] - measures["object_position"]).reshape(-1)
         privileged = jnp.concatenate([state, tips, self._object_half_extents[object_id], self._object_mass[object_id][None]])
-        obs = {"state": state.astype(jnp.float32), "privileged_state": privileged.astype(jnp.float32)}
+        obs = {"proprio": proprio.astype(jnp.float32), "state": state.astype(jnp.float32), "privileged_state": privileged.astype(jnp.float32)}
         if self.config.observation == "state_depth":
             obs["depth"] = self.depth_image(data)
         return obs
@@ -495,6 +620,11 @@ def _pixel_directions(resolution: tuple[int, int], fov_deg: float) -> jax.Array:
     y, x = np.meshgrid(rows, cols, indexing="ij")
     directions = np.stack([x, y, np.ones_like(x)], axis=-1).reshape(-1, 3)
     return jnp.array(directions / np.linalg.norm(directions, axis=-1, keepdims=True), jnp.float32)
+
+
+def _wrap_angle(angle: jax.Array, period: float) -> jax.Array:
+    """``angle`` wrapped into [-period / 2, period / 2)."""
+    return (angle + period / 2) % period - period / 2
 
 
 def _yaw_quat(angle_rad: jax.Array) -> jax.Array:

@@ -1,9 +1,10 @@
-"""prosthetic_grasp (odeyemi2024prosthetic): objects, discrete actions, depth, the scripted lift, refusals.
+"""prosthetic_grasp (odeyemi2024prosthetic): objects, discrete actions, depth, the scripted grasp, rewards, refusals.
 
-One compiled 90-step rollout of 12 environments serves most checks: environments 0-4
-run the scripted lift of each object, 5 plays the 11 discrete primitives in turn,
-6 takes random actions, 7-11 all-zero actions (their objects, one of each, must rest
-where they were put; the cylinder at a yaw where MJX's plane-cylinder contact fails).
+One compiled 90-step rollout of 12 environments, behind the EpisodeWrapper, serves most
+checks: environments 0-4 run the scripted grasp (``expert_action``) of each object, 5
+plays the 11 discrete primitives in turn, 6 takes random actions, 7-11 hover: the
+scripted grasp with the hand never closed, over one object of each kind, which must
+rest where it was put (the cylinder at a yaw where MJX's plane-cylinder contact fails).
 """
 
 import jax
@@ -16,45 +17,21 @@ from mjx_dex import tasks, wrappers
 from mjx_dex.agents import acting
 from mjx_dex.config import ConfigError
 from mjx_dex.tasks.prosthetic_grasp import (
-    DISCRETE_ACTION_NAMES, DISCRETE_ACTIONS, OBJECT_NAMES, PRIVILEGED_SIZE, REWARD_TERMS, STATE_SIZE, STATE_SLICES,
+    DISCRETE_ACTION_NAMES, DISCRETE_ACTIONS, OBJECT_NAMES, PRIVILEGED_SIZE, PROPRIO_SIZE, REWARD_TERMS, STATE_SIZE,
+    STATE_SLICES,
 )  # fmt: skip
 
 NUM_STEPS, NUM_ENVS = 90, 12
-SCRIPTED_ENVS = tuple(range(len(OBJECT_NAMES)))  # env i lifts OBJECT_NAMES[i]
+SCRIPTED_ENVS = tuple(range(len(OBJECT_NAMES)))  # env i grasps and lifts OBJECT_NAMES[i]
 DISCRETE_ENV, RANDOM_ENV = 5, 6
-STILL_ENVS = tuple(range(7, 12))  # env 7 + i: OBJECT_NAMES[i] left alone
+HOVER_ENVS = tuple(range(7, 12))  # env 7 + i: the open hand hovers over OBJECT_NAMES[i]
 OBJECT_IDS = np.array([0, 1, 2, 3, 4, 0, 1, 0, 1, 2, 3, 4], np.int32)
 # object yaw set after the reset (NaN: keep the reset's); at 0.6 rad MJX's plane_cylinder
 # reports 15 mm of penetration for an upright cylinder (assets header: hence its proxies)
 YAW_OVERRIDE = np.array([np.nan] * 7 + [0.3, 0.6, 1.0, 0.8, 2.0], np.float32)
 BLOCK = 8  # control steps each discrete primitive is held
-PALM_CLEARANCE_M = 0.036  # the script closes with the palm origin this far above the object's top
-
-
-def _wrap(angle, period):
-    return (angle + period / 2) % period - period / 2
-
-
-def scripted_action(task, state, t):
-    """Open-loop phases, P-control of the targets: above the object with the hand open and
-    turned to the object (steps 0-19), down to the grasp height (20-31), close (32-49),
-    lift 0.15 m (50-). The grasp axis (hand x) is turned to the object's narrow side:
-    the boxes' y axis for thin_box and large_box, either axis for the cube."""
-    cfg = task.config
-    object_id = state.info["object_id"]
-    position, quat = task.object_pose(state.pipeline_state, object_id)
-    yaw = 2.0 * jnp.arctan2(quat[3], quat[0])
-    wrist_yaw = jnp.stack(
-        [_wrap(yaw, jnp.pi / 2), 0.0, 0.0, _wrap(yaw + jnp.pi / 2, jnp.pi), _wrap(yaw + jnp.pi / 2, jnp.pi)]
-    )[object_id]
-    grasp_z = 2.0 * task._object_rest_height[object_id] + PALM_CLEARANCE_M
-    target = state.info["target"]
-    above = jnp.stack([position[0], position[1], grasp_z + 0.08, wrist_yaw, 0.0])
-    down = above.at[2].set(grasp_z)
-    close = target.at[2].set(grasp_z).at[4].set(1.0)
-    lift = target.at[2].set(grasp_z + cfg.lift_height_m + 0.05).at[4].set(1.0)
-    wanted = jnp.select([t < 20, t < 32, t < 50], [above, down, close], lift)
-    return jnp.clip((wanted - target) / task._target_step, -1.0, 1.0)
+HOVER_STEPS = 20  # the hover envs' last steps: at rest over the object
+STAGE_MARGIN = 0.3  # per step: every stage of the scripted grasp after the approach beats hovering by this
 
 
 def _set_yaw(task, state, yaw):
@@ -65,14 +42,16 @@ def _set_yaw(task, state, yaw):
     return state.replace(pipeline_state=mjx.kinematics(task.mjx_model, state.pipeline_state.replace(qpos=qpos)))
 
 
-def rollout(task, keys, object_ids, actions, scripted, yaws):
-    reset = jax.vmap(task.reset_with_object)(keys, object_ids)
+def rollout(task, keys, object_ids, actions, scripted, hover, yaws):
+    episode = wrappers.EpisodeWrapper(task, episode_length=NUM_STEPS)
+    reset = jax.vmap(lambda key, object_id: episode.start(task.reset_with_object(key, object_id)))(keys, object_ids)
     first = jax.vmap(lambda state, yaw: _set_yaw(task, state, yaw))(reset, yaws)
 
     def body(state, t):
-        script = jax.vmap(lambda s: scripted_action(task, s, t))(state)
-        action = jnp.where(scripted[:, None], script, actions[t])
-        state = jax.vmap(task.step)(state, action)
+        expert = jax.vmap(task.expert_action)(state)
+        action = jnp.where(scripted[:, None], expert, actions[t])
+        action = jnp.where(hover[:, None], expert.at[:, 4].set(0.0), action)
+        state = jax.vmap(episode.step)(state, action)
         record = {
             "obs": state.obs, "reward": state.reward, "done": state.done, "metrics": state.metrics,
             "rewards": state.info["rewards"], "target": state.info["target"], "qpos": state.pipeline_state.qpos,
@@ -100,9 +79,9 @@ def task():
 def run(task):
     compiled = jax.jit(lambda *args: rollout(task, *args))
     actions = _actions(task)
-    scripted = np.isin(np.arange(NUM_ENVS), SCRIPTED_ENVS)
+    scripted, hover = np.isin(np.arange(NUM_ENVS), SCRIPTED_ENVS), np.isin(np.arange(NUM_ENVS), HOVER_ENVS)
     keys = jax.random.split(jax.random.PRNGKey(0), NUM_ENVS)
-    inputs = (keys, jnp.asarray(OBJECT_IDS), jnp.asarray(actions), jnp.asarray(scripted), jnp.asarray(YAW_OVERRIDE))
+    inputs = (keys, jnp.asarray(OBJECT_IDS), jnp.asarray(actions), jnp.asarray(scripted), jnp.asarray(hover), jnp.asarray(YAW_OVERRIDE))
     reset, first, last, records = compiled(*inputs)
     return {"compiled": compiled, "inputs": inputs, "actions": actions, "reset": reset, "first": first, "last": last,
             "records": jax.device_get(records)}  # fmt: skip
@@ -113,7 +92,8 @@ def run(task):
 
 def test_rollout_shapes_dtypes_and_finite(task, run):
     records = run["records"]
-    assert task.observation_size == {"state": (STATE_SIZE,), "privileged_state": (PRIVILEGED_SIZE,), "depth": (16, 16)}
+    assert task.observation_size == {"proprio": (PROPRIO_SIZE,), "state": (STATE_SIZE,), "privileged_state": (PRIVILEGED_SIZE,), "depth": (16, 16)}
+    assert (PROPRIO_SIZE, STATE_SIZE, PRIVILEGED_SIZE) == (33, 54, 73)
     assert set(records["obs"]) == set(task.observation_size)
     for key, size in task.observation_size.items():
         assert records["obs"][key].shape == (NUM_STEPS, NUM_ENVS, *size) and records["obs"][key].dtype == np.float32
@@ -122,7 +102,7 @@ def test_rollout_shapes_dtypes_and_finite(task, run):
     assert records["reward"].shape == records["done"].shape == (NUM_STEPS, NUM_ENVS)
     assert records["reward"].dtype == records["done"].dtype == np.float32 and np.all(np.isfinite(records["reward"]))
     assert set(records["rewards"]) == set(REWARD_TERMS)
-    for name in ("success", "lift_height_m", "object_id", "palm_object_distance_m", "held_steps", "dropped"):
+    for name in ("success", "lift_height_m", "object_id", "palm_object_distance_m", "digits_touching", "held_steps", "dropped"):
         assert records["metrics"][name].shape == (NUM_STEPS, NUM_ENVS) and records["metrics"][name].dtype == np.float32
     np.testing.assert_array_equal(records["metrics"]["object_id"], np.broadcast_to(OBJECT_IDS, (NUM_STEPS, NUM_ENVS)))
     # per-object indicators: object/NAME marks the drawn object, success/NAME its successes
@@ -134,7 +114,7 @@ def test_rollout_shapes_dtypes_and_finite(task, run):
 
 def test_reset_and_step_states_have_identical_structure_and_avals(run):
     """One compilation serves both (SPEC section 2); checked on the rollout's own arrays
-    (state_depth) and on the training stack of the default (state) task."""
+    (state_depth, behind the EpisodeWrapper) and on the training stack of the default (state) task."""
     reset, last = run["reset"], run["last"]
     assert jax.tree.structure(reset) == jax.tree.structure(last)
     for before, after in zip(jax.tree.leaves(reset), jax.tree.leaves(last)):
@@ -146,6 +126,7 @@ def test_reset_and_step_states_have_identical_structure_and_avals(run):
     for before, after in zip(jax.tree.leaves(reset_state), jax.tree.leaves(stepped_state)):
         assert (before.shape, before.dtype, before.weak_type) == (after.shape, after.dtype, after.weak_type)
     assert "depth" not in reset_state.obs and reset_state.obs["state"].shape == (2, STATE_SIZE)
+    assert set(reset_state.obs) == {"proprio", "state", "privileged_state"}
 
 
 def test_same_key_same_rollout(run):
@@ -153,21 +134,51 @@ def test_same_key_same_rollout(run):
     jax.tree.map(np.testing.assert_array_equal, run["records"], jax.device_get(again))
 
 
-def test_reward_is_the_weighted_sum_and_exploration_a_keyed_standard_normal(task, run):
+def test_reward_is_the_weighted_sum_of_the_documented_terms(task, run):
     records, cfg = run["records"], task.config
-    weights = cfg.reward_weights
-    expected = sum(weights[k] * records["rewards"][k] for k in REWARD_TERMS)
+    weights, rewards, metrics = task.reward_weights, records["rewards"], records["metrics"]
+    assert weights == cfg.reward_weights and list(weights) == list(REWARD_TERMS)
+    expected = sum(weights[k] * rewards[k] for k in REWARD_TERMS)
     np.testing.assert_allclose(records["reward"], expected, rtol=1e-5, atol=1e-5)
-    metrics = records["metrics"]
-    to_go = np.maximum(cfg.lift_height_m - metrics["lift_height_m"], 0.0)
-    np.testing.assert_allclose(records["rewards"]["distance"], metrics["palm_object_distance_m"] + to_go, atol=1e-5)
-    noise = records["rewards"]["exploration"]
-    assert abs(noise.mean()) < 0.15 and 0.85 < noise.std() < 1.15
-    assert len(np.unique(noise)) == noise.size  # a fresh draw every step and environment
-    # the same key gives the same draw, another key another one
-    key = jax.random.PRNGKey(3)
-    assert task.exploration_term(key, jnp.zeros(5)) == task.exploration_term(key, jnp.ones(5))
-    assert task.exploration_term(key, jnp.zeros(5)) != task.exploration_term(jax.random.PRNGKey(4), jnp.zeros(5))
+    np.testing.assert_allclose(rewards["approach"], metrics["palm_object_distance_m"], atol=1e-6)
+    np.testing.assert_array_equal(rewards["grasp"], metrics["digits_touching"] / 5)
+    # height: the lift (capped at lift_height_m) while the thumb and a finger hold the object, else 0
+    held = rewards["height"] > 0
+    lift = np.clip(metrics["lift_height_m"], 0.0, cfg.lift_height_m)
+    np.testing.assert_allclose(rewards["height"][held], lift[held], atol=1e-6)
+    assert np.all(metrics["digits_touching"][held] >= 2) and held[:, list(SCRIPTED_ENVS)].sum() > 100
+    assert np.all(rewards["height"][:, list(HOVER_ENVS)] == 0.0) and np.all(rewards["grasp"][:, list(HOVER_ENVS)] == 0.0)
+
+
+def test_exploration_is_a_count_bonus_larger_in_unvisited_cells(task, run):
+    visits = jnp.zeros(1600, jnp.int32)
+    first, visits = task.count_bonus(visits, 7)
+    second, visits = task.count_bonus(visits, 7)
+    elsewhere, visits = task.count_bonus(visits, 8)
+    np.testing.assert_allclose([first, second, elsewhere], [1.0, 2**-0.5, 1.0], rtol=1e-6)
+    assert int(visits.sum()) == 3 and int(visits[7]) == 2
+    # in the rollout: a hand at rest over its object counts one more visit of one cell per
+    # step (1 / term^2 rises by exactly 1), while the scripted grasp's first steps keep entering new cells
+    term = run["records"]["rewards"]["exploration"]
+    assert np.all((term > 0) & (term <= 1))
+    np.testing.assert_allclose(np.diff(term[-HOVER_STEPS:, list(HOVER_ENVS)] ** -2.0, axis=0), 1.0, atol=1e-3)
+    assert term[-1, list(HOVER_ENVS)].max() < 0.15 and np.sum(term[:, list(SCRIPTED_ENVS)] == 1.0) >= 2 * len(SCRIPTED_ENVS)
+    # the table is the episode's: 10 x 10 x 8 cubes of 0.05 m over the wrist's range, times 2 closure bins
+    assert run["last"].info["visits"].shape == (NUM_ENVS, 1600)
+    np.testing.assert_array_equal(run["last"].info["visits"].sum(axis=1), NUM_STEPS + 1)  # the reset counts once
+
+
+def test_episode_return_components_are_contributions_that_add_up_to_the_return(task, run):
+    metrics, rewards, weights = run["records"]["metrics"], run["records"]["rewards"], task.reward_weights
+    parts = sum(metrics[f"episode/return/{k}"] for k in REWARD_TERMS)
+    np.testing.assert_allclose(parts, metrics["episode/return"], rtol=1e-5, atol=1e-4)
+    # before any episode end, each part is the running sum of scale x term: the approach costs
+    for env in (RANDOM_ENV, *HOVER_ENVS):
+        for k in REWARD_TERMS:
+            np.testing.assert_allclose(metrics[f"episode/return/{k}"][:, env], np.cumsum(weights[k] * rewards[k][:, env]), rtol=1e-4, atol=1e-5)
+    assert np.all(metrics["episode/return/approach"] < 0)
+    # the training stack forwards the weights from the task
+    assert wrappers.wrap_for_training(task, episode_length=5).reward_weights == weights
 
 
 # -- objects ----------------------------------------------------------------------
@@ -210,14 +221,16 @@ def test_a_subset_of_objects_is_all_that_is_drawn():
     assert set(np.asarray(ids).tolist()) == {OBJECT_NAMES.index("sphere"), OBJECT_NAMES.index("large_box")}
 
 
-def test_parked_objects_stay_parked_and_objects_left_alone_rest(task, run):
+def test_parked_objects_stay_parked_and_objects_under_a_hovering_hand_rest(task, run):
     qpos, park = run["records"]["qpos"], np.asarray(task._park_qpos)
     adr = np.asarray(task._object_qpos_adr)
     for env in range(NUM_ENVS):
         for i in set(range(len(OBJECT_NAMES))) - {OBJECT_IDS[env]}:
             np.testing.assert_allclose(qpos[:, env, adr[i] : adr[i] + 7], np.broadcast_to(park[adr[i] : adr[i] + 7], (NUM_STEPS, 7)), atol=1e-5)
-    # every object left alone stays where the reset put it (settling < 1 mm, no tilt)
-    for env in STILL_ENVS:
+    # every object under the open hovering hand (never touched) stays where the reset put it
+    # (settling < 1 mm, no tilt)
+    np.testing.assert_array_equal(run["records"]["metrics"]["digits_touching"][:, list(HOVER_ENVS)], 0.0)
+    for env in HOVER_ENVS:
         start = np.asarray(run["first"].pipeline_state.qpos[env])
         i = OBJECT_IDS[env]
         drift = np.abs(qpos[:, env, adr[i] : adr[i] + 3] - start[adr[i] : adr[i] + 3]).max()
@@ -326,16 +339,46 @@ def test_depth_resolution_follows_the_config():
     assert "depth" not in tasks.make("prosthetic_grasp").observation_size
 
 
-# -- the scripted lift --------------------------------------------------------------
+# -- observations --------------------------------------------------------------------
 
 
-def test_the_scripted_lift_succeeds_for_every_object(task, run):
+def test_proprio_is_what_the_hand_knows_of_itself(resets):
+    """Moving or turning the object, or drawing another one, changes "state" but not "proprio"."""
+    task, states = resets
+    state = jax.tree.map(lambda x: x[0], states)  # the hand 0.25 m up, touching nothing
+    object_id = int(state.info["object_id"])
+    adr = int(task._object_qpos_adr[object_id])
+    qpos = np.asarray(state.pipeline_state.qpos)
+    moved = qpos.copy()
+    moved[adr : adr + 2] += 0.03
+    moved[adr + 3 : adr + 7] = [np.cos(0.3), 0.0, 0.0, np.sin(0.3)]
+
+    @jax.jit
+    def observe(qpos, object_id):
+        data = mjx.kinematics(task.mjx_model, state.pipeline_state.replace(qpos=qpos))
+        return task._observations(data, task._measures(data, object_id), {**state.info, "object_id": object_id})
+
+    other_object = (object_id + 1) % len(OBJECT_NAMES)
+    variants = [observe(qpos, object_id), observe(moved, object_id), observe(qpos, other_object)]
+    for obs in variants[1:]:
+        np.testing.assert_array_equal(obs["proprio"], variants[0]["proprio"])
+        assert not np.allclose(obs["state"], variants[0]["state"])
+    proprio, full = np.asarray(variants[0]["proprio"]), np.asarray(variants[0]["state"])
+    np.testing.assert_array_equal(proprio, full[:PROPRIO_SIZE])  # "state" starts with it
+    np.testing.assert_array_equal(proprio[STATE_SLICES["target"]], state.info["target"])
+    np.testing.assert_allclose(proprio[STATE_SLICES["wrist_qpos"]], [*task.config.wrist_start_m, 0.0])
+
+
+# -- the scripted grasp -------------------------------------------------------------
+
+
+def test_the_scripted_grasp_succeeds_for_every_object(task, run):
     records, cfg = run["records"], task.config
     metrics, rewards = records["metrics"], records["rewards"]
     outcome = {}
     for env in SCRIPTED_ENVS:
         success = metrics["success"][:, env]
-        outcome[OBJECT_NAMES[OBJECT_IDS[env]]] = (bool(success.any()), float(metrics["lift_height_m"][:, env].max()))
+        outcome[OBJECT_NAMES[OBJECT_IDS[env]]] = (int(np.argmax(success > 0)) if success.any() else None, float(metrics["lift_height_m"][:, env].max()))
         if not success.any():
             continue
         first = int(np.argmax(success > 0))
@@ -346,13 +389,59 @@ def test_the_scripted_lift_succeeds_for_every_object(task, run):
         np.testing.assert_array_equal(rewards["lift"][window, env], 1.0)  # the lift bonus
         assert metrics["held_steps"][first, env] == cfg.hold_steps and rewards["success"][first, env] == 1.0
         assert records["done"][first, env] == 1.0 and np.all(records["done"][:first, env] == 0.0)
-    print("scripted lift (success, max lift m):", outcome)
-    assert all(ok for ok, _ in outcome.values()), outcome
-    # nothing else was lifted: the random, discrete and idle environments never succeed
+        # held in the hand, not balanced on it: the thumb opposes fingers (the height term pays)
+        assert np.all(metrics["digits_touching"][window, env] >= 3) and np.all(rewards["height"][window, env] > 0)
+    print("scripted grasp (first success step, max lift m):", outcome)
+    assert all(first is not None for first, _ in outcome.values()), outcome
+    # nothing else was lifted: the random, discrete and hovering environments never succeed
     assert np.all(metrics["success"][:, len(SCRIPTED_ENVS) :] == 0.0)
     # lift bonus <=> lifted by the desired height while near the grasp centre
     lifted = (metrics["lift_height_m"] >= cfg.lift_height_m) & (metrics["palm_object_distance_m"] <= cfg.held_distance_m)
     np.testing.assert_array_equal(rewards["lift"], lifted.astype(np.float32))
+
+
+def grasp_stages(records, env):
+    """Step masks of the scripted grasp's stages in env ``env``, up to its first success:
+    approach (closure target 0), close with contact (closing, a digit on the object, the
+    wrist's z target where closing began; the few closing steps before the first contact are
+    in no stage), lift (the z target raised, not yet lifted), hold (lifted, the success step
+    excluded)."""
+    closure, z = records["target"][:, env, 4], records["target"][:, env, 2]
+    end = int(np.argmax(records["metrics"]["success"][:, env] > 0))
+    before_end = np.arange(NUM_STEPS) < end
+    closing = closure > 0
+    touching = records["metrics"]["digits_touching"][:, env] > 0
+    raised = closing & (z > z[np.argmax(closing)] + 1e-6)
+    lifted = records["rewards"]["lift"][:, env] > 0
+    return {
+        "approach": ~closing & before_end,
+        "close": closing & touching & ~raised & before_end,
+        "lift": raised & ~lifted & before_end,
+        "hold": lifted & before_end,
+    }
+
+
+def test_the_scripted_grasp_pays_more_at_every_stage_and_more_than_hovering(task, run):
+    """Per-step reward along the scripted grasp (issue 21): each stage's mean beats the previous
+    stage's, and close, lift and hold each beat hovering over the same object (the open hand at
+    the grasp height, at rest: the local optimum PPO and DQN found) by STAGE_MARGIN per step.
+    The approach is the way to the hover point, so its mean is below the hover's; its reward rises."""
+    records = run["records"]
+    table = {}
+    for env, hover_env in zip(SCRIPTED_ENVS, HOVER_ENVS):
+        name = OBJECT_NAMES[OBJECT_IDS[env]]
+        assert OBJECT_IDS[hover_env] == OBJECT_IDS[env]
+        stages = grasp_stages(records, env)
+        assert all(mask.sum() >= 3 for mask in stages.values()), {k: int(m.sum()) for k, m in stages.items()}
+        means = {stage: float(records["reward"][mask, env].mean()) for stage, mask in stages.items()}
+        hover = float(records["reward"][-HOVER_STEPS:, hover_env].mean())
+        table[name] = {**{k: round(v, 3) for k, v in means.items()}, "hover": round(hover, 3)}
+        values = list(means.values())
+        assert all(later > earlier for earlier, later in zip(values, values[1:])), (name, means)
+        assert min(means["close"], means["lift"], means["hold"]) > hover + STAGE_MARGIN, (name, means, hover)
+        approach = records["reward"][stages["approach"], env]
+        assert approach[-1] > approach[0] + 0.05, (name, approach)
+    print("mean reward per step by stage:", table)
 
 
 # -- refusals -----------------------------------------------------------------------
@@ -364,6 +453,7 @@ def test_the_scripted_lift_succeeds_for_every_object(task, run):
         ("objects", ("box", "mug")), ("objects", ()), ("objects", ("box", "box")), ("observation", "rgbd"),
         ("hold_steps", 0), ("lift_height_m", 0.0), ("sim_dt_s", 0.003), ("depth_resolution", (0, 16)),
         ("depth_fov_deg", 180.0), ("reward_scales", {"lift": 1.0}), ("position_range_m", 0.5), ("wrist_start_m", (0.0, 0.0, 0.05)),
+        ("exploration_cell_m", 0.0),
     ],
 )  # fmt: skip
 def test_config_refuses_bad_values_naming_the_field(field, value):
@@ -376,12 +466,17 @@ def test_reward_scales_refuse_bad_values_naming_the_field():
     from mjx_dex.config import apply_overrides
     from mjx_dex.tasks.prosthetic_grasp import RewardScales
 
-    with pytest.raises(ConfigError, match="'reward_scales.distance'"):
-        RewardScales(distance=1.0)
-    with pytest.raises(ConfigError, match="'reward_scales.success'"):
-        RewardScales(success=-1.0)
-    config = apply_overrides(tasks.default_config("prosthetic_grasp"), {"reward_scales.lift": "2.5"})
-    assert config.reward_weights == {"lift": 2.5, "success": 100.0, "distance": -1.0, "exploration": 0.01}
+    with pytest.raises(ConfigError, match="'reward_scales.approach'"):
+        RewardScales(approach=1.0)
+    with pytest.raises(ConfigError, match="'reward_scales.grasp'"):
+        RewardScales(grasp=-1.0)
+    # finishing must pay more than the dense terms can in an episode, novelty at most a tenth of it
+    with pytest.raises(ConfigError, match="'reward_scales.success'.*episode_length"):
+        tasks.default_config("prosthetic_grasp", reward_scales=RewardScales(success=199.0))
+    with pytest.raises(ConfigError, match="'reward_scales.exploration'"):
+        tasks.default_config("prosthetic_grasp", reward_scales=RewardScales(exploration=0.3))
+    config = apply_overrides(tasks.default_config("prosthetic_grasp"), {"reward_scales.lift": "0.5"})
+    assert config.reward_weights == {"approach": -1.0, "grasp": 0.5, "height": 5.0, "lift": 0.5, "success": 200.0, "exploration": 0.05}
 
 
 def test_registry_builds_the_task_with_overrides():

@@ -157,3 +157,70 @@ def test_a_non_finite_reward_component_terminates_only_its_environment():
     assert all(bool(jnp.all(jnp.isfinite(v))) for v in jax.tree.leaves((ours.reward, ours.info["rewards"], ours.obs)))
     np.testing.assert_array_equal(np.asarray(ours.reward[1:]), np.asarray(reference.reward[1:]))
     np.testing.assert_array_equal(np.asarray(ours.obs["state"][1:]), np.asarray(reference.obs["state"][1:]))
+
+
+class WeightedPointReach(PointReach):
+    """PointReach with two reward components: reward = 2 x (-distance) - 0.5 x action^2 (``WEIGHTS``)."""
+
+    WEIGHTS = {"distance": 2.0, "effort": -0.5}
+    reward_weights = WEIGHTS
+
+    def reset(self, rng):
+        state = super().reset(rng)
+        zero = jnp.zeros((), jnp.float32)
+        return state.replace(info={**state.info, "rewards": {"distance": zero, "effort": zero}})
+
+    def step(self, state, action):
+        next_state = super().step(state, action)
+        rewards = {"distance": next_state.reward, "effort": jnp.square(action[0]).astype(jnp.float32)}
+        reward = sum(self.WEIGHTS[k] * rewards[k] for k in rewards)
+        return next_state.replace(reward=reward, info={**next_state.info, "rewards": rewards})
+
+
+def test_episode_return_components_are_contributions_where_the_task_declares_weights():
+    env = wrappers.wrap_for_training(WeightedPointReach(), episode_length=4)
+    assert env.reward_weights == WeightedPointReach.reward_weights  # forwarded through every wrapper
+    state = env.reset(jax.random.split(jax.random.PRNGKey(7), 3))
+    actions = jax.random.uniform(jax.random.PRNGKey(8), (6, 3, 1), minval=-1.0, maxval=1.0)
+    _, states = rollout(env, state, actions)
+    metrics, rewards = states.metrics, states.info["rewards"]
+    parts = metrics["episode/return/distance"] + metrics["episode/return/effort"]
+    np.testing.assert_allclose(parts, metrics["episode/return"], rtol=1e-5, atol=1e-6)
+    # within the first episode (4 steps) each part is the running sum of weight x raw component
+    for name, weight in WeightedPointReach.reward_weights.items():
+        np.testing.assert_allclose(metrics[f"episode/return/{name}"][:4], np.cumsum(weight * np.asarray(rewards[name][:4]), axis=0), rtol=1e-5)
+    # info["rewards"] stays raw: the effort term is the squared action itself
+    np.testing.assert_allclose(rewards["effort"], np.square(actions[..., 0]), rtol=1e-6)
+    assert np.all(np.asarray(metrics["episode/return/effort"]) <= 0.0)
+
+
+def test_episode_return_components_are_raw_sums_without_weights():
+    env = wrappers.wrap_for_training(PointReach(), episode_length=3)
+    assert getattr(env, "reward_weights", None) is None
+    _, states = rollout(env, env.reset(jax.random.split(jax.random.PRNGKey(9), 2)), jnp.ones((3, 2, 1)) * 0.3)
+    np.testing.assert_array_equal(states.metrics["episode/return/distance"], states.metrics["episode/return"])
+
+
+def test_episode_wrapper_refuses_weights_that_miss_a_component():
+    class Missing(WeightedPointReach):
+        reward_weights = {"distance": 2.0}
+
+    env = wrappers.EpisodeWrapper(Missing(), episode_length=3)
+    with pytest.raises(ValueError, match=r"lack the components \['effort'\]"):
+        jax.eval_shape(env.step, env.reset(jax.random.PRNGKey(0)), jnp.zeros(1))
+
+
+def test_hand_block_components_add_up_to_the_episode_return(hand_block):
+    """The hand task's declared weights are its reward's: a short rollout's logged parts sum to the return."""
+    assert hand_block.reward_weights == {"ext": hand_block.config.ext_weight, "hand": hand_block.config.hand_weight}
+    env = wrappers.VmapWrapper(wrappers.EpisodeWrapper(hand_block, episode_length=10))
+
+    @jax.jit
+    def run(keys, actions):
+        return jax.lax.scan(lambda s, a: (env.step(s, a),) * 2, env.reset(keys), actions)[1]
+
+    actions = jax.random.uniform(jax.random.PRNGKey(1), (3, 2, hand_block.action_size), minval=-1.0, maxval=1.0)
+    states = run(jax.random.split(jax.random.PRNGKey(0), 2), actions)
+    metrics = states.metrics
+    np.testing.assert_allclose(metrics["episode/return/ext"] + metrics["episode/return/hand"], metrics["episode/return"], rtol=1e-5, atol=1e-5)
+    np.testing.assert_allclose(metrics["episode/return/hand"], np.cumsum(hand_block.config.hand_weight * np.asarray(states.info["rewards"]["hand"]), axis=0), rtol=1e-5)

@@ -42,17 +42,27 @@
   Solver settings (as hand_block.xml and kinesthetic_rotate.xml; chosen by measurement
   with MuJoCo C, a scripted top-down grasp and lift of every object and 10 runs per object
   of 6 s of random wrist/closure increments biased downwards, into the object and table):
-    timestep 0.005 s: the 25 Hz control step is 8 substeps (the task's sim_dt_s). At
-    0.01 s the sphere slipped out of the scripted grasp and peak speeds under random
-    actions doubled.
+    timestep 0.01 s: the 25 Hz control step is 4 substeps (the task's sim_dt_s, which
+    overrides this value; 0.005 s and 8 substeps until issue 21, for throughput: the
+    substeps were the largest cost after the parked objects, docs/performance.md). In
+    MuJoCo C at 0.01 s the sphere had slipped out of a scripted grasp; in MJX (issue 21)
+    the task's scripted grasp (expert_action) lifts and holds every object at 0.01 s as
+    at 0.005 s, objects under the open hovering hand rest within 0.5 mm, and under 150
+    steps of random actions pushing the hand down into the object and the table (60
+    environments, 12 per object) no state turned non-finite, the hand's peak joint
+    speed stayed 6-8 rad/s and the objects' 99th-percentile speed went from 0.20-0.46 to
+    0.20-0.52 m/s; their peak spin rose from 5-23 to 8-56 rad/s (the 60 g plate squeezed
+    against the table). The task's sim_dt_s = 0.005 still gives the finer model.
     Euler with implicit joint damping (the wrist slides' 90 N s/m would be unstable
     explicitly), cone pyramidal, Newton, iterations 5, ls_iterations 8, jacobian sparse
     (a single LAPACK Cholesky per step: jaxlib 0.10.2 on CPU deadlocks with two in
-    flight, see hand_block.xml).
+    flight, see hand_block.xml). Under the same random actions at 0.01 s, iterations 3
+    flung the plate 3.8 m (3,100 rad/s), and neither it nor ls_iterations 4 made the
+    step measurably faster on CPU; the elliptic cone was 20% slower.
     impratio 1 (MuJoCo's default): kinesthetic_rotate.xml's impratio 10 made a light
     object squeezed between the fingers and the table blow up (60 g plate: peak speeds of
-    hundreds of m/s or rad/s, NaN in 4 of 10 runs); with 1 every run stays below 20 and the
-    scripted grasps still hold every object.
+    hundreds of m/s or rad/s, NaN in 4 of 10 runs); with 1 every run stays below 20 (MuJoCo
+    C, 0.005 s) and the scripted grasps still hold every object.
   Contacts: every geom has contype = conaffinity = 0; only the 74 <pair>s below collide:
   each object against the 12 hand collision capsules (60), each object against the
   table (7: the cylinder through its three proxies), the five distal links and the two
@@ -67,13 +77,18 @@
     counted at most 9 contacts in the scripted grasps and 17 under the random actions.
   Removing either one left the scripted lifts' heights unchanged to 1 mm; together they
   make a batched step about 2x faster on CPU (32 environments: 89-99 ms against
-  172-201 ms per control step on a shared 2-core machine).
+  172-201 ms per control step on a shared 2-core machine). Lower limits change the
+  physics: with max_contact_points 20 random actions flung the plate 9 cm up; 6 geom
+  pairs (1.3x faster) would drop contacts of a five-digit grasp, which touches up to 12
+  capsules. The parked objects' pairs and free joints cost most (issue 21, CPU: without
+  the 48 pairs of the four parked objects a step is 1.6x faster, without their bodies,
+  nv 44 -> 20, 2.9x), a structural change left for later (docs/performance.md).
   Friction: hand-object 1.0 (rubber-covered digits), object-table and hand-table 0.8;
   condim 3.
 -->
 <mujoco model="prosthetic_grasp">
   <compiler angle="radian" autolimits="true"/>
-  <option timestep="0.005" integrator="Euler" jacobian="sparse" cone="pyramidal"
+  <option timestep="0.01" integrator="Euler" jacobian="sparse" cone="pyramidal"
           solver="Newton" iterations="5" ls_iterations="8" impratio="1"/>
   <statistic center="0 0 0.1" extent="0.6"/>
   <custom>

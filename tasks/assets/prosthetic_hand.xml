@@ -50,7 +50,8 @@
   stalls at its force limit: in MuJoCo C's scripted grasps the fingers pressed 3-5 N
   each and the thumb 12-17 N, below the real 140 N power grip, which these light objects
   (at most 0.25 kg, friction 1) do not need. The task's grasp command drives all five servos together (a closure
-  synergy). Servo stability: dt sqrt(kp / I) <= 0.42 at dt = 5 ms.
+  synergy). Servo stability: dt sqrt(kp / I) <= 0.84 at the scene's dt = 10 ms (0.42 at 5 ms), below
+  the explicit limit of 2.
   Masses: palm 0.35 kg, fingers 20 / 15 g, thumb 30 / 20 g: 0.54 kg in all (bebionic
   550-598 g); each wrist carriage 0.1 kg (the x slide moves 0.84 kg).
 
