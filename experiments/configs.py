@@ -162,12 +162,13 @@ def grasp_algos():
 
     return GraspAlgosExperiment(
         name="grasp_algos",
-        task=default_config("prosthetic_grasp"),
+        task=default_config("prosthetic_grasp", observation="state_depth"),
         # Every agent collects 2048 envs x 16 steps = 32,768 transitions per iteration, so the
         # three agents share iteration counts, evaluation points and the GPU's batch size;
         # the replay agents learn from 4096-transition batches (SAC: 128 gradient steps per
-        # iteration, DQN: 64) out of 2^20 transitions (32 iterations, about 1 GB per seed;
-        # every checkpoint holds the buffer, hence the sparse checkpoints).
+        # iteration, DQN: 64) out of 2^20 transitions (32 iterations; 289 floats of depth and
+        # proprio on each side of a transition, about 2.4 GB per seed; every checkpoint holds
+        # the buffer, hence the sparse checkpoints).
         # Updates (replay ratio = sampled per collected transition; UTD = gradient steps per
         # env step = replay ratio / batch): SAC ratio 16 (UTD 1/256), DQN 8 (1/512), so at
         # 2M env steps SAC takes 61 x 128 = 7,808 gradient steps and DQN 3,904. Massively
@@ -178,11 +179,16 @@ def grasp_algos():
         # the 2M-step budget is provisional until a GPU learning curve shows SAC's and DQN's
         # success flat at its end (issue 24's grasp_algos run). DQN copies its target every
         # 64 gradient steps (one iteration's, as before the period was counted in steps).
-        ppo=PPOConfig(num_envs=2048, unroll_length=16, num_minibatches=8, num_epochs=4, num_eval_envs=256),
+        # Every network reads the wrist depth image and the hand's proprioception, the critics as the
+        # policies (GraspAlgosExperiment's docstring says why).
+        ppo=PPOConfig(num_envs=2048, unroll_length=16, num_minibatches=8, num_epochs=4, num_eval_envs=256,
+                      policy_obs_key="proprio", value_obs_key="proprio", image_obs_key="depth"),
         sac=SACConfig(num_envs=2048, unroll_length=16, batch_size=4096, replay_ratio=16.0, replay_capacity=1_048_576,
-                      min_replay_size=32_768, num_eval_envs=256),
+                      min_replay_size=32_768, num_eval_envs=256, policy_obs_key="proprio", value_obs_key="proprio",
+                      image_obs_key="depth"),
         dqn=DQNConfig(num_envs=2048, unroll_length=16, batch_size=4096, replay_ratio=8.0, replay_capacity=1_048_576,
-                      min_replay_size=32_768, target_update_period=64, num_eval_envs=256),
+                      min_replay_size=32_768, target_update_period=64, num_eval_envs=256, policy_obs_key="proprio",
+                      image_obs_key="depth"),
         env_steps=2_000_000,
         run=RunConfig(num_seeds=3, eval_every=10, checkpoint_every=100),
     )

@@ -25,6 +25,19 @@ mean absolute change from factor 1), beside the paper's figures.
 
 The paper compares the algorithms by MANOVA over several outcome measures; we test
 the one outcome the paper's headline reports (success) with the univariate ANOVA.
+
+Inputs (``network_inputs``). The paper's agents see the scene through an RGB-D camera;
+ours see what a prosthesis can know: the wrist depth image (``state_depth``'s
+``"depth"``, through each network's own conv encoder) and the hand's proprioception
+(``"proprio"``: wrist and finger joints, their velocities and the targets), nothing of
+the object's identity or exact pose. The critics read the same input as the policies,
+and the three agents' critics read the same input: DQN's Q network is its policy, so a
+privileged Q would act on what the hand cannot measure, and giving SAC's and PPO's
+critics more than DQN's would decide the comparison by the critic's input. A run with
+privileged critics for SAC and PPO (``--sac.value_obs_key privileged_state
+--ppo.value_obs_key privileged_state``) or with the object's state for every network
+(``--task.observation state`` and every ``*_obs_key`` set to ``state``, the ablation of
+a hand told the object's pose) stays possible; the report names each agent's inputs.
 """
 
 import dataclasses
@@ -85,6 +98,19 @@ class GraspAlgosExperiment:
         for agent in REPLAY_AGENTS:
             for factor in self.replay_ratio_factors:
                 self.agent_config(agent, 1.0, factor)  # refuses a ratio that gives no whole number of gradient steps
+
+    def network_inputs(self, agent: str) -> dict[str, tuple[str, str]]:
+        """Per network of ``agent``, the (vector key, image key or "") of the observation it reads."""
+        config = getattr(self, agent)
+        image = config.image_obs_key
+        if agent == "dqn":
+            return {"q": (config.policy_obs_key, image)}
+        critic = "q" if agent == "sac" else "value"
+        return {"policy": (config.policy_obs_key, image), critic: (config.value_obs_key, image)}
+
+    def critic_input(self, agent: str) -> tuple[str, str]:
+        """What ``agent``'s critic (PPO's value, SAC's twin Q, DQN's Q) reads: (vector key, image key)."""
+        return next(v for k, v in self.network_inputs(agent).items() if k in ("value", "q"))
 
     def agent_config(self, agent: str, factor: float, replay_ratio_factor: float = 1.0):
         """The agent's config with its learning rates scaled by ``factor``, its replay ratio by
@@ -228,7 +254,13 @@ def write_report(experiment_dir: str, config: GraspAlgosExperiment) -> str:
         report.plot_bars({agent: {"success": overall} for agent, (overall, _) in base.items()},
                          os.path.join(experiment_dir, "success.png"), config.name, "final success rate")  # fmt: skip
         lines += ["![success](success.png)", ""]
-    lines += ["## Updates of each agent", "",
+    lines += ["## What each agent reads", ""]
+    for agent in config.agents:
+        inputs = ", ".join(f"{net} `{vector}`" + (f" + `{image}`" if image else "") for net, (vector, image) in config.network_inputs(agent).items())
+        lines.append(f"- {agent}: {inputs}")
+    if len({config.critic_input(agent) for agent in config.agents}) > 1:
+        lines.append("- The critics read different inputs: the comparison is then also one of critic inputs.")
+    lines += ["", "## Updates of each agent", "",
               "Replay ratio = sampled transitions per collected one; UTD (update-to-data) = gradient steps per env step.", ""]
     updates = [(agent, run_name(1.0), config.agent_config(agent, 1.0)) for agent in config.agents]
     updates += [(agent, replay_run_name(factor), experiment.agent) for agent, factor, experiment in config.replay_runs()]

@@ -7,6 +7,7 @@ import shutil
 import numpy as np
 import pytest
 
+from mjx_dex import agents, tasks
 from mjx_dex.experiments import configs
 from mjx_dex.config import ConfigError
 from mjx_dex.experiments.grasp_algos import anova_and_tukey, replay_figures, run_name, write_report
@@ -48,6 +49,22 @@ def test_the_replay_ratio_sweep_scales_only_the_replay_agents_and_reports_their_
     assert replay_figures(config.agent_config("ppo", 1.0)) == "-"
     with pytest.raises(ConfigError, match="replay_ratio_factors"):
         dataclasses.replace(config, replay_ratio_factors=(4.0,))
+
+
+def test_every_network_reads_the_depth_image_and_proprioception_only():
+    """The comparison's agents see what a prosthesis can know (issue 30): the wrist depth image
+    and "proprio", which holds nothing of the object (test_prosthetic_grasp checks that), and
+    the three critics read one and the same input."""
+    config = configs.grasp_algos()
+    assert config.task.observation == "state_depth"
+    for agent in config.agents:
+        assert set(config.network_inputs(agent).values()) == {("proprio", "depth")}, agent
+        built = agents.make(agent, getattr(config, agent).smoke(), tasks.make("prosthetic_grasp", config.task), 10)
+        assert tuple(getattr(built, "obs_keys", getattr(built, "_obs_keys", None))) == ("depth", "proprio"), agent
+    assert {config.critic_input(agent) for agent in config.agents} == {("proprio", "depth")}
+    assert config.network_inputs("sac") == {"policy": ("proprio", "depth"), "q": ("proprio", "depth")}
+    privileged = dataclasses.replace(config, sac=dataclasses.replace(config.sac, value_obs_key="privileged_state"))
+    assert privileged.critic_input("sac") == ("privileged_state", "depth") != privileged.critic_input("dqn")
 
 
 def test_anova_and_tukey_on_known_groups():
@@ -111,6 +128,7 @@ def test_every_agent_trains_and_is_reported(experiment_dir):
     report = (experiment_dir / "report.md").read_text()
     for agent in config.agents:
         assert report.count(f"| {agent} |") == 1
+    assert "- dqn: q `proprio` + `depth`" in report and "read different inputs" not in report
     assert (experiment_dir / "success.png").exists() and (experiment_dir / "training.png").exists()
 
 
