@@ -13,6 +13,13 @@ Measures, after warm-up, with ``jax.block_until_ready`` and the median of repeat
 3. PPO: seconds per jitted training iteration at each ``--ppo-envs`` count, reported
    as env steps/s, and the wall time from building the trainer to the end of the
    first training iteration (compilation included).
+
+``--task-set NAME=VALUE`` and ``--agent-set NAME=VALUE`` (repeatable) override fields of
+the task's and PPO's configs as the experiments' command line does, e.g. PPO on
+``prosthetic_grasp``'s depth image and proprioception, as ``grasp_algos`` trains it:
+
+    python benchmarks/hand_throughput.py --task prosthetic_grasp --task-set observation=state_depth \
+        --agent-set policy_obs_key=proprio --agent-set value_obs_key=proprio --agent-set image_obs_key=depth
 """
 
 import argparse
@@ -25,6 +32,7 @@ import mujoco
 from mujoco import mjx
 
 from mjx_dex import tasks
+from mjx_dex.config import apply_overrides
 from mjx_dex.agents.ppo import PPO, PPOConfig
 from mjx_dex.experiments.comparison import agent_variant
 from mjx_dex.wrappers import wrap_for_training
@@ -119,8 +127,9 @@ def model_summary(task) -> dict:
     }  # fmt: skip
 
 
-def ppo_rate(task, num_envs: int, unroll_length: int, iterations: int, agent_name: str = "ppo") -> dict:
+def ppo_rate(task, num_envs: int, unroll_length: int, iterations: int, agent_name: str = "ppo", agent_overrides=None) -> dict:
     config = PPOConfig(num_envs=num_envs, unroll_length=unroll_length, num_minibatches=8, num_epochs=4)
+    config = apply_overrides(config, agent_overrides or {})
     config = agent_variant(config, agent_name, (1.0, 0.05, 0.1))
     start = time.perf_counter()
     agent = PPO(config, task, task.config.episode_length)
@@ -158,12 +167,19 @@ def main() -> None:
     parser.add_argument("--jacobian", default=None, choices=["sparse", "dense"], help="hand tasks: override the jacobian")
     parser.add_argument("--agents", default="ppo", help="comma-separated agent variants to train (ppo, single_composite, multi_critic)")
     parser.add_argument("--skip-env", action="store_true", help="skip the env-step measurements")
+    parser.add_argument("--task-set", action="append", default=[], metavar="NAME=VALUE", help="override a task config field")
+    parser.add_argument("--agent-set", action="append", default=[], metavar="NAME=VALUE", help="override a PPOConfig field")
     parser.add_argument("--out", default=None, help="write the results as JSON here")
     args = parser.parse_args()
 
-    task = tasks.make(args.task, **({"jacobian": args.jacobian} if args.jacobian else {}))
+    task_overrides = dict(item.split("=", 1) for item in args.task_set)
+    if args.jacobian:
+        task_overrides["jacobian"] = args.jacobian
+    agent_overrides = dict(item.split("=", 1) for item in args.agent_set)
+    task = tasks.make(args.task, apply_overrides(tasks.default_config(args.task), task_overrides))
     jacobian = mujoco.mjtJacobian(task.mj_model.opt.jacobian).name.removeprefix("mjJAC_").lower()
-    results = {"device": str(jax.devices()[0].device_kind), "jax": jax.__version__, "task": args.task, "jacobian": jacobian}
+    results = {"device": str(jax.devices()[0].device_kind), "jax": jax.__version__, "task": args.task, "jacobian": jacobian,
+               "task_overrides": task_overrides, "agent_overrides": agent_overrides}  # fmt: skip
     lines = [
         f"device: {results['device']}, jax {results['jax']}, task {args.task}, jacobian {jacobian}",
         "| measure | envs | env steps/s |",
@@ -180,7 +196,7 @@ def main() -> None:
     results["ppo"] = []
     for agent in args.agents.split(","):
         for num_envs in [int(n) for n in args.ppo_envs.split(",") if n]:
-            row = ppo_rate(task, num_envs, args.unroll_length, args.ppo_iterations, agent)
+            row = ppo_rate(task, num_envs, args.unroll_length, args.ppo_iterations, agent, agent_overrides)
             results["ppo"].append(row)
             print(json.dumps(row), flush=True)
             lines.append(

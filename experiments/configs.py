@@ -97,6 +97,32 @@ def quickstart() -> Experiment:
     )
 
 
+def hand_block_fast() -> Experiment:
+    """tams2018inhand's ``hand_block`` ``rotate_z`` at GPU speed: the search's best config so far.
+
+    Target (issue 32): 90% evaluation success within 10 minutes of wall time on one H100 or
+    H200 from a cold start, compilation included. ``docs/results/hand_block_fast_search/``
+    holds every trial. Best so far (t2, H200, 2026-12-22): 0.65 evaluation success at 68M
+    env steps in 490 s of training (55 s to the first iteration, 167k env steps/s) with
+    these settings but a constant learning rate, whose approximate KL rose to 0.04-0.17 late
+    in training; this config adds the KL-adaptive step size (desired KL 0.016, Isaac Gym's
+    Shadow Hand PPO) and is the next trial. The task keeps its own posture weight (0.05)
+    and 100-step episodes. ``run.stop_after_s`` 540 leaves the final evaluation and the
+    report inside the 10 minutes; 1000 iterations (131M env steps) is more than fits.
+    """
+    return Experiment(
+        name="hand_block_fast",
+        task_name="hand_block",
+        task=default_config("hand_block", variant="rotate_z"),
+        agent=PPOConfig(
+            num_envs=16384, unroll_length=8, num_iterations=1000, num_minibatches=16, num_epochs=4,
+            learning_rate=5e-4, learning_rate_schedule="kl_adaptive", desired_kl=0.016, entropy_cost=1e-3,
+            policy_hidden_sizes=(256, 256), value_hidden_sizes=(256, 256), num_eval_envs=256,
+        ),  # fmt: skip
+        run=RunConfig(eval_every=20, checkpoint_every=100, stop_after_s=540.0, filmstrip=False),
+    )
+
+
 def marl_vs_single():
     """tams2018inhand: multi-critic (ext, hand, unc) vs single critic on the composite vs plain PPO, hand_block and hand_egg."""
     from mjx_dex.experiments.comparison import ComparisonExperiment
@@ -261,7 +287,7 @@ def needle():
 
 
 EXPERIMENTS: dict[str, Callable[[], Any]] = {
-    "quickstart": quickstart, "marl_vs_single": marl_vs_single, "kinesthetic": kinesthetic, "grasp_algos": grasp_algos,
+    "quickstart": quickstart, "hand_block_fast": hand_block_fast, "marl_vs_single": marl_vs_single, "kinesthetic": kinesthetic, "grasp_algos": grasp_algos,
     "collect_demos": collect_demos, "pirl": pirl, "needle": needle,
 }  # fmt: skip
 

@@ -15,6 +15,10 @@ Conventions every task follows:
   episode length and truncation belong to ``mjx_dex.wrappers.EpisodeWrapper``.
 - ``reset`` and ``step`` return States of identical structure, shapes, dtypes and
   weak types, so one compilation serves both.
+- ``step`` carries over the ``info`` and ``metrics`` entries it does not write
+  (``carry_over``): outer wrappers (ours, Brax's ``EpisodeWrapper`` and
+  ``AutoResetWrapper``, MuJoCo Playground's ``wrap_for_brax_training``) keep theirs
+  there and expect them back.
 """
 
 import dataclasses
@@ -25,7 +29,13 @@ import numpy as np
 from brax.envs.base import Env, State
 from mujoco import mjx
 
-__all__ = ["State", "MjxTask", "check_action_shape", "observation_slices"]
+__all__ = ["State", "MjxTask", "carry_over", "check_action_shape", "observation_slices"]
+
+
+def carry_over(previous: dict, new: dict) -> dict:
+    """``new`` on top of ``previous``: the entries of a state's ``info`` or ``metrics`` that
+    this step does not write (an outer wrapper's) survive it."""
+    return {**previous, **new}
 
 
 def observation_slices(fields, start: int = 0) -> dict[str, slice]:

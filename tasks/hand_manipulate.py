@@ -44,7 +44,7 @@ from mjx_dex import math as qmath
 from mjx_dex.config import check
 from mjx_dex.domain import WrapperConfig
 from mjx_dex.rewards import goal_reward, posture_reward
-from mjx_dex.task import MjxTask, State, check_action_shape
+from mjx_dex.task import MjxTask, State, carry_over, check_action_shape
 
 HAND_JOINTS = (
     "WRJ1", "WRJ0",
@@ -253,19 +253,19 @@ class HandManipulate(MjxTask):
         else:
             successes = jnp.where(reached, state.info["consecutive_successes"] + 1.0, 0.0)
         data = data.replace(mocap_quat=goal_quat[None])
-        info = {
+        info = carry_over(state.info, {
             "rng": rng,
             "goal_quat": goal_quat,
             "goal_position": goal_position,
             "consecutive_successes": successes.astype(jnp.float32),
             "rewards": rewards,
-        }
+        })  # fmt: skip
         return State(
             data,
             self._observations(data, measures, goal_quat, goal_position),
             reward.astype(jnp.float32),
             dropped.astype(jnp.float32),
-            self._metrics(measures, info, dropped, reached),
+            carry_over(state.metrics, self._metrics(measures, info, dropped, reached)),
             info,
         )
 

@@ -73,7 +73,7 @@ from mujoco import mjx
 from mjx_dex import math as qmath
 from mjx_dex.config import check
 from mjx_dex.domain import WrapperConfig
-from mjx_dex.task import MjxTask, State, check_action_shape
+from mjx_dex.task import MjxTask, State, carry_over, check_action_shape
 
 HAND_JOINTS = (
     "if_mcp", "if_rot", "if_pip", "if_dip",
@@ -334,7 +334,7 @@ class KinestheticRotate(MjxTask):
             self._observations(data, measures, info),
             reward.astype(jnp.float32),
             fell.astype(jnp.float32),
-            self._metrics(measures, info, fell),
+            carry_over(state.metrics, self._metrics(measures, info, fell)),
             info,
         )
 

@@ -178,7 +178,7 @@ from mujoco import mjx
 from mjx_dex import math as qmath
 from mjx_dex.config import check
 from mjx_dex.domain import WrapperConfig
-from mjx_dex.task import MjxTask, State, check_action_shape, observation_slices
+from mjx_dex.task import MjxTask, State, carry_over, check_action_shape, observation_slices
 
 ARM_JOINTS = ("outer_yaw", "outer_pitch", "insertion", "instrument_roll", "wrist_pitch", "wrist_yaw")
 JAW_JOINTS = ("jaw_left", "jaw_right")
@@ -594,6 +594,11 @@ class NeedleTask(MjxTask):
     def observation_size(self) -> dict[str, tuple[int, ...]]:
         return {"state": (self.state_size,), "privileged_state": (sum(s for _, s in privileged_fields(self.config.n_arms)),)}
 
+    @property
+    def reward_weights(self) -> dict[str, float]:
+        """``reward = sum(w[k] * info["rewards"][k])`` exactly (the episode wrapper logs each part)."""
+        return self.config.reward_weights
+
     def reset(self, rng: jax.Array) -> State:
         cfg, n = self.config, self.config.n_arms
         position_rng, yaw_rng = jax.random.split(rng)
@@ -721,7 +726,7 @@ class NeedleTask(MjxTask):
             self._observations(data, measures, info),
             jnp.asarray(reward, jnp.float32),
             jnp.maximum(success, failure),
-            self._metrics(measures, info, success, failure, dropped.any().astype(jnp.float32), env_steps),
+            carry_over(state.metrics, self._metrics(measures, info, success, failure, dropped.any().astype(jnp.float32), env_steps)),
             info,
         )
 

@@ -139,7 +139,7 @@ from mujoco import mjx
 from mjx_dex import math as qmath
 from mjx_dex.config import check
 from mjx_dex.domain import WrapperConfig
-from mjx_dex.task import MjxTask, State, check_action_shape, observation_slices
+from mjx_dex.task import MjxTask, State, carry_over, check_action_shape, observation_slices
 
 OBJECT_NAMES = ("box", "cylinder", "sphere", "thin_box", "large_box")
 WRIST_JOINTS = ("wrist_x", "wrist_y", "wrist_z", "wrist_yaw")
@@ -447,7 +447,7 @@ class ProstheticGrasp(MjxTask):
             self._observations(data, measures, info),
             reward.astype(jnp.float32),
             success,
-            self._metrics(measures, info, success, dropped.astype(jnp.float32)),
+            carry_over(state.metrics, self._metrics(measures, info, success, dropped.astype(jnp.float32))),
             info,
         )
 

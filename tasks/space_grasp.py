@@ -150,7 +150,7 @@ from mujoco import mjx
 from mjx_dex import math as qmath
 from mjx_dex.config import check
 from mjx_dex.domain import WrapperConfig
-from mjx_dex.task import MjxTask, State, check_action_shape, observation_slices
+from mjx_dex.task import MjxTask, State, carry_over, check_action_shape, observation_slices
 
 ARM_JOINTS = tuple(f"joint{i}" for i in range(1, 8))
 FINGER_JOINTS = ("finger_left", "finger_right")
@@ -361,6 +361,11 @@ class SpaceGrasp(MjxTask):
     def observation_size(self) -> dict[str, tuple[int, ...]]:
         return {"state": (STATE_SIZE,), "privileged_state": (PRIVILEGED_SIZE,)}
 
+    @property
+    def reward_weights(self) -> dict[str, float]:
+        """``reward = sum(w[k] * info["rewards"][k])`` exactly (the episode wrapper logs each part)."""
+        return self.config.reward_weights
+
     def reset(self, rng: jax.Array) -> State:
         cfg = self.config
         level_rng, position_rng, axis_rng, angle_rng, velocity_rng, spin_rng = jax.random.split(rng, 6)
@@ -405,11 +410,13 @@ class SpaceGrasp(MjxTask):
             terms = {k: terms[k] + jnp.where(ended, 0.0, following.info["rewards"][k]) for k in REWARD_TERMS}
             return (current, ended | (following.done > 0.0), reward, terms), None
 
-        # the carry has the task's own obs and metrics (wrappers may have changed state's); the
-        # control step reads only the pipeline state and info, and its first run overwrites them
+        # the carry has the task's own obs (wrappers may have changed state's) and metrics
+        # entries, and keeps the outer wrappers' metrics; the control step reads only the
+        # pipeline state and info, and its first run overwrites the task's own entries
         own = jax.tree.map(lambda x: jnp.zeros(x.shape, x.dtype), jax.eval_shape(self.reset, jax.random.PRNGKey(0)))
         zero = jnp.zeros((), jnp.float32)
-        initial = (state.replace(obs=own.obs, reward=zero, done=zero, metrics=own.metrics), jnp.zeros((), bool), zero,
+        metrics = carry_over(state.metrics, own.metrics)
+        initial = (state.replace(obs=own.obs, reward=zero, done=zero, metrics=metrics), jnp.zeros((), bool), zero,
                    {k: zero for k in REWARD_TERMS})  # fmt: skip
         (last, _, reward, terms), _ = jax.lax.scan(repeat, initial, None, length=self.config.action_repeat)
         return last.replace(
@@ -441,7 +448,7 @@ class SpaceGrasp(MjxTask):
             self._observations(data, measures, info),
             reward.astype(jnp.float32),
             jnp.maximum(success, lost),
-            self._metrics(measures, info, success, knocked, lost),
+            carry_over(state.metrics, self._metrics(measures, info, success, knocked, lost)),
             info,
         )
 

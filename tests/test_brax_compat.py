@@ -41,3 +41,26 @@ def test_brax_options_our_stack_does_not_take_are_refused_by_name():
         brax_compat.wrap_env_fn(task, 10, action_repeat=2)
     with pytest.raises(ValueError, match="randomization_fn"):
         brax_compat.wrap_env_fn(task, 10, randomization_fn=lambda sys, rng: sys)
+
+
+def test_every_task_runs_inside_brax_own_training_wrappers():
+    """Brax's default wrapping (``envs.training.wrap``: Vmap, Episode, AutoReset; what
+    ``ppo.train`` uses without ``wrap_env_fn``) scans every task's step: the scan carry
+    keeps its structure only if the task hands back the wrappers' info and metrics
+    entries (traced, not compiled)."""
+    from brax.envs.wrappers.training import wrap
+
+    from mjx_dex import tasks
+
+    for name in tasks.list_tasks():
+        task = tasks.make(name)
+        env = wrap(task, episode_length=3)
+
+        def rollout(keys):
+            state = env.reset(keys)
+            actions = jax.numpy.zeros((2, keys.shape[0], task.action_size))
+            return jax.lax.scan(lambda s, a: (env.step(s, a), s.reward), state, actions)
+
+        final, rewards = jax.eval_shape(rollout, jax.random.split(jax.random.PRNGKey(0), 2))
+        assert rewards.shape == (2, 2), name
+        assert {"steps", "truncation", "first_obs"} <= set(final.info), name

@@ -137,3 +137,12 @@ def test_fields_an_experiment_only_scales_are_honoured():
 
     config = resolve_config("grasp_algos", {"sac.actor_learning_rate": "1e-3", "env_steps": "64"}, smoke=True)
     assert config.agent_config("sac", 3.0).actor_learning_rate == pytest.approx(3e-3)
+
+
+def test_hand_block_fast_resolves_and_stops_inside_ten_minutes():
+    from mjx_dex.experiments.run import resolve_config
+
+    config = resolve_config("hand_block_fast", {"agent.desired_kl": "0.01"})
+    assert config.task_name == "hand_block" and config.task.variant == "rotate_z"
+    assert config.agent.learning_rate_schedule == "kl_adaptive" and config.agent.desired_kl == 0.01
+    assert 0 < config.run.stop_after_s < 600

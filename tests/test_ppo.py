@@ -97,3 +97,41 @@ def test_each_update_starts_at_ratio_one_while_the_observation_statistics_change
     assert float(final_state.obs_stats.count) == config.num_iterations * config.env_steps_per_iteration
     np.testing.assert_array_equal(metrics["loss/approx_kl"], 0.0)
     np.testing.assert_array_equal(metrics["loss/clip_fraction"], 0.0)
+
+
+def test_kl_adaptive_learning_rate_on_hand_computed_values():
+    from mjx_dex.agents.schedules import kl_adaptive_learning_rate as adapt
+
+    # desired KL 0.01: above 0.02 divide by 1.5, below 0.005 multiply by 1.5, between keep
+    np.testing.assert_allclose(
+        [adapt(3e-4, 0.05, 0.01), adapt(3e-4, 0.001, 0.01), adapt(3e-4, 0.01, 0.01), adapt(3e-4, 0.02, 0.01), adapt(3e-4, 0.005, 0.01)],
+        [2e-4, 4.5e-4, 3e-4, 3e-4, 3e-4], rtol=1e-6,
+    )  # fmt: skip
+    assert float(adapt(1e-6, 1.0, 0.01)) == pytest.approx(1e-6) and float(adapt(1e-2, 0.0, 0.01)) == pytest.approx(1e-2)  # bounds
+
+
+def test_the_kl_adaptive_schedule_moves_the_step_size_the_kl_asks_for_and_constant_keeps_it():
+    """Steps whose KL is far above the desired KL shrink the rate, steps far below it grow it;
+    the rate travels in the optimiser state, so a checkpoint resumes it."""
+    def rates(learning_rate, schedule, desired_kl=0.01):
+        config = PPOConfig(
+            num_envs=8, unroll_length=8, num_iterations=3, num_minibatches=2, num_epochs=2, learning_rate=learning_rate,
+            learning_rate_schedule=schedule, desired_kl=desired_kl, policy_hidden_sizes=(16,), value_hidden_sizes=(16,),
+        )  # fmt: skip
+        final_state, metrics = jax.jit(lambda key: train(config, PointReach(), key, EPISODE_LENGTH))(jax.random.PRNGKey(0))
+        return final_state, metrics
+
+    large, large_metrics = rates(1e-2, "kl_adaptive", desired_kl=1e-6)  # any real step exceeds 2e-6
+    small, small_metrics = rates(1e-6, "kl_adaptive")  # steps of 1e-6 move the policy by far less than KL 0.005
+    from mjx_dex.agents.schedules import learning_rate_of
+
+    assert float(learning_rate_of(large.opt_state)) < 1e-2 and float(learning_rate_of(small.opt_state)) > 1e-6
+    np.testing.assert_allclose(large_metrics["train/learning_rate"][0], 1e-2, rtol=1e-6)  # the first iteration starts at it
+    assert large_metrics["train/learning_rate"][1] < 1e-2
+    assert np.all(np.diff(np.asarray(small_metrics["train/learning_rate"])) > 0)
+    _, constant_metrics = rates(1e-2, "constant")
+    assert "train/learning_rate" not in constant_metrics
+    from mjx_dex.config import ConfigError
+
+    with pytest.raises(ConfigError, match="learning_rate_schedule"):
+        PPOConfig(learning_rate_schedule="cosine")

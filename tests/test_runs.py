@@ -258,3 +258,29 @@ def test_a_run_killed_at_any_point_resumes_to_the_uninterrupted_result(runs, thr
     config = smoke_config(tmp_path_runs, 3)
     for a, b in zip(jax.tree.leaves(final_state(run_dir, config)), jax.tree.leaves(final_state(three_iterations, config))):
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+
+
+README = os.path.join(REPO, "README.md")
+README_RUN_DIR = "runs/quickstart/20261216-101500-000000"
+"""The README's example run directory ("your run's directory"): the test puts a finished run there."""
+
+
+def test_every_python_block_of_the_readme_runs_as_written(runs, tmp_path, monkeypatch):
+    """Each ```python block of README.md, in order, in a fresh namespace, from a directory
+    where the saved-policy example's run directory holds a finished quickstart run (the
+    Brax recipe, the one block that trains with Brax, has its own test in test_brax_compat)."""
+    import re
+
+    _, full, _, _ = runs
+    blocks = re.findall(r"```python\n(.*?)```", open(README).read(), re.S)
+    assert len(blocks) >= 4 and any(README_RUN_DIR in block for block in blocks)
+    os.makedirs(tmp_path / os.path.dirname(README_RUN_DIR))
+    shutil.copytree(full, tmp_path / README_RUN_DIR)
+    monkeypatch.chdir(tmp_path)
+    ran = 0
+    for index, block in enumerate(blocks):
+        if "brax_ppo.train" in block:
+            continue
+        exec(compile(block, f"README.md python block {index + 1}", "exec"), {"__name__": f"readme_block_{index + 1}"})
+        ran += 1
+    assert ran == len(blocks) - 1

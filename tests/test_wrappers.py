@@ -5,7 +5,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from mjx_dex import wrappers
+from mjx_dex import tasks, wrappers
 from toy_tasks import FallingBall, PointReach
 
 
@@ -224,3 +224,27 @@ def test_hand_block_components_add_up_to_the_episode_return(hand_block):
     metrics = states.metrics
     np.testing.assert_allclose(metrics["episode/return/ext"] + metrics["episode/return/hand"], metrics["episode/return"], rtol=1e-5, atol=1e-5)
     np.testing.assert_allclose(metrics["episode/return/hand"], np.cumsum(hand_block.config.hand_weight * np.asarray(states.info["rewards"]["hand"]), axis=0), rtol=1e-5)
+
+
+def test_every_task_declares_the_weights_of_its_reward_terms():
+    """Each registered task declares the w of reward = sum(w * info["rewards"]) for exactly its
+    terms; the tasks' own tests check that sum on rollouts (test_hand_block_components_add_up_to_the_episode_return
+    above, test_prosthetic_grasp, test_needle, test_space_grasp, test_kinesthetic_task)."""
+    for name in tasks.list_tasks():
+        task = tasks.make(name)
+        state = jax.eval_shape(task.reset, jax.random.PRNGKey(0))
+        assert set(task.reward_weights) == set(state.info["rewards"]), name
+        assert all(isinstance(w, float) for w in task.reward_weights.values()), name
+
+
+def test_every_task_step_keeps_what_an_outer_wrapper_put_in_info_and_metrics():
+    """Brax's EpisodeWrapper/AutoResetWrapper and Playground's wrap_for_brax_training keep
+    their entries in info and metrics (issue 31): each task's step must hand them back."""
+    for name in tasks.list_tasks():
+        task = tasks.make(name)
+        state = jax.eval_shape(task.reset, jax.random.PRNGKey(0))
+        outer = jax.ShapeDtypeStruct((), jnp.float32)
+        wrapped = state.replace(info={**state.info, "outer_info": outer}, metrics={**state.metrics, "outer_metric": outer})
+        stepped = jax.eval_shape(task.step, wrapped, jax.ShapeDtypeStruct((task.action_size,), jnp.float32))
+        assert "outer_info" in stepped.info and "outer_metric" in stepped.metrics, name
+        assert jax.tree.structure(stepped) == jax.tree.structure(wrapped), name

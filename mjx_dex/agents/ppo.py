@@ -45,12 +45,11 @@ from typing import Any, ClassVar, Literal
 
 import jax
 import jax.numpy as jnp
-import optax
 from brax.envs.base import Env, State
 from flax import struct
 
 from mjx_dex import normalization, pca
-from mjx_dex.agents import acting, vision
+from mjx_dex.agents import acting, schedules, vision
 from mjx_dex.agents import reward_scale as scaling
 from mjx_dex.agents.updates import guarded_update
 from mjx_dex.agents.vision import ImageEncoderConfig
@@ -77,6 +76,14 @@ class PPOConfig:
     """Training iterations of ``train``."""
     # PPO
     learning_rate: float = 3e-4
+    """Adam's step size; with ``learning_rate_schedule="kl_adaptive"`` its initial value."""
+    learning_rate_schedule: Literal["constant", "kl_adaptive"] = "constant"
+    """``kl_adaptive``: after each epoch the step size is divided by 1.5 if the epoch's mean
+    approximate KL exceeded 2 x ``desired_kl``, multiplied by 1.5 if it was below half of it,
+    within [1e-6, 1e-2] (``mjx_dex.agents.schedules``); train/learning_rate logs the step
+    size each iteration starts with, and the optimiser state (checkpointed) holds it."""
+    desired_kl: float = 0.016
+    """Target approximate KL per epoch of the ``kl_adaptive`` schedule (Isaac Gym's Shadow Hand PPO: 0.016)."""
     num_epochs: int = 4
     num_minibatches: int = 8
     discount: float = 0.99
@@ -143,7 +150,9 @@ class PPOConfig:
         for name in ("num_envs", "unroll_length", "num_epochs", "num_minibatches", "num_eval_envs"):
             check(getattr(self, name) >= 1, name, f"must be >= 1, got {getattr(self, name)}")
         check(self.num_iterations >= 0, "num_iterations", f"must be >= 0, got {self.num_iterations}")
-        for name in ("learning_rate", "clip_epsilon", "max_grad_norm", "init_action_std", "reward_scaling"):
+        check(self.learning_rate_schedule in ("constant", "kl_adaptive"), "learning_rate_schedule",
+              f"{self.learning_rate_schedule!r} is not one of ['constant', 'kl_adaptive']")  # fmt: skip
+        for name in ("learning_rate", "clip_epsilon", "max_grad_norm", "init_action_std", "reward_scaling", "desired_kl"):
             check(getattr(self, name) > 0, name, f"must be > 0, got {getattr(self, name)}")
         for name in ("discount", "gae_lambda"):
             check(0.0 <= getattr(self, name) <= 1.0, name, f"must be in [0, 1], got {getattr(self, name)}")
@@ -256,7 +265,8 @@ class PPO:
         value_type = ValueHeads if config.shared_value_torso or len(config.value_heads) == 1 else SeparateValueHeads
         value_net = value_type(config.value_hidden_sizes, config.value_heads, config.activation)
         self.value_net = vision.wrap(value_net, config.image_obs_key, config.image_encoder)
-        self.optimizer = optax.chain(optax.clip_by_global_norm(config.max_grad_norm), optax.adam(config.learning_rate))
+        self.adaptive_learning_rate = config.learning_rate_schedule == "kl_adaptive"
+        self.optimizer = schedules.adam_with_clipping(config.learning_rate, config.max_grad_norm, self.adaptive_learning_rate)
         self._obs_keys = tuple(sorted({k for _, k in keys}))
         components = config.reward_components
         self._component_coefficients = jnp.array(config.reward_coefficients, jnp.float32)
@@ -515,11 +525,19 @@ class PPO:
             minibatches = jax.tree.map(
                 lambda x: x[order].reshape((cfg.num_minibatches, -1, *x.shape[1:])), data
             )
-            return jax.lax.scan(minibatch_step, carry, minibatches)
+            (params, opt_state, curiosity), epoch_metrics = jax.lax.scan(minibatch_step, carry, minibatches)
+            if self.adaptive_learning_rate:
+                rate = schedules.kl_adaptive_learning_rate(
+                    schedules.learning_rate_of(opt_state), jnp.mean(epoch_metrics["loss/approx_kl"]), cfg.desired_kl
+                )
+                opt_state = schedules.with_learning_rate(opt_state, rate)
+            return (params, opt_state, curiosity), epoch_metrics
 
         (params, opt_state, curiosity), loss_metrics = jax.lax.scan(
             epoch_step, (ts.params, ts.opt_state, curiosity), jax.random.split(shuffle_rng, cfg.num_epochs)
         )
+        if self.adaptive_learning_rate:
+            metrics["train/learning_rate"] = schedules.learning_rate_of(ts.opt_state)  # this iteration's first epoch's
         skipped = jnp.sum(loss_metrics.pop("train/skipped_updates"))
         metrics.update({k: jnp.mean(v) for k, v in loss_metrics.items()})
         metrics["train/skipped_updates"] = skipped
