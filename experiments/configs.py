@@ -287,8 +287,8 @@ def needle():
 
 
 EXPERIMENTS: dict[str, Callable[[], Any]] = {
-    "quickstart": quickstart, "hand_block_fast": hand_block_fast, "marl_vs_single": marl_vs_single, "kinesthetic": kinesthetic, "grasp_algos": grasp_algos,
-    "collect_demos": collect_demos, "pirl": pirl, "needle": needle,
+    "quickstart": quickstart, "hand_block_fast": hand_block_fast, "marl_vs_single": marl_vs_single, "kinesthetic": kinesthetic,
+    "grasp_algos": grasp_algos, "collect_demos": collect_demos, "pirl": pirl, "needle": needle,
 }  # fmt: skip
 
 

@@ -23,6 +23,14 @@ from mjx_dex.experiments import collect_demos, comparison, configs, grasp_algos,
 from mjx_dex.tasks import default_config
 
 
+RUNNERS = {
+    comparison.ComparisonExperiment: comparison.run, kinesthetic.KinestheticExperiment: kinesthetic.run,
+    grasp_algos.GraspAlgosExperiment: grasp_algos.run, collect_demos.CollectDemosConfig: collect_demos.run,
+    pirl.PirlExperiment: pirl.run, needle.NeedleExperiment: needle.run,
+}  # fmt: skip
+"""The training function of each multi-run experiment's config type (an ``Experiment`` is ``runner.run``)."""
+
+
 def enable_compilation_cache() -> None:
     """JAX's persistent compilation cache outside the repository (reused across runs)."""
     cache_dir = os.environ.get("MJX_DEX_COMPILATION_CACHE", os.path.expanduser("~/.cache/mjx_dex/jax"))
@@ -110,12 +118,7 @@ def main(argv: list[str] | None = None) -> int:
         print("\n".join(field_names(config)))
         return 0
     enable_compilation_cache()
-    runners = {
-        comparison.ComparisonExperiment: comparison.run, kinesthetic.KinestheticExperiment: kinesthetic.run,
-        grasp_algos.GraspAlgosExperiment: grasp_algos.run, collect_demos.CollectDemosConfig: collect_demos.run,
-        pirl.PirlExperiment: pirl.run, needle.NeedleExperiment: needle.run,
-    }  # fmt: skip
-    run_experiment = runners.get(type(config), runner.run)
+    run_experiment = RUNNERS.get(type(config), runner.run)
     try:
         run_dir = run_experiment(config, resume=args.resume)
     except (CheckpointMismatch, FileNotFoundError, FileExistsError, ConfigError, DemoFormatError) as error:

@@ -5,7 +5,8 @@ Gymnasium-Robotics HandManipulateBlock/Egg semantics on our own MJCF hand
 An action in [-1, 1]^20 is mapped linearly onto each actuator's ctrlrange (absolute
 joint targets, Gymnasium's default). A goal orientation is drawn per episode:
 
-- ``rotate_z``: the resting orientation turned by a random angle about world z;
+- ``rotate_z``: the resting orientation turned by a random angle about world z (with
+  ``goal_yaw_range_rad`` < pi: the object's starting orientation turned by at most that);
 - ``rotate_parallel``: as ``rotate_z``, after one of the 24 axis-aligned cube rotations;
 - ``xyz``: a uniformly random orientation;
 - ``full``: ``xyz`` plus a goal position in a box around the resting position.
@@ -38,6 +39,7 @@ from typing import Literal
 import jax
 import jax.numpy as jnp
 import mujoco
+import numpy as np
 from mujoco import mjx
 
 from mjx_dex import math as qmath
@@ -106,6 +108,9 @@ class HandManipulateConfig:
     initial_position_noise_m: float = 0.005
     goal_position_range_m: float = 0.03
     """``full`` only: goal position drawn within +- this of the resting position (x, y) and [0, this] in z."""
+    goal_yaw_range_rad: float = float(np.pi)
+    """``rotate_z`` only: pi draws the goal yaw uniformly (Gymnasium); less draws it within
+    +- this of the object's starting yaw (of the goal just reached, with resample_goal_on_success)."""
 
     wrappers: WrapperConfig = WrapperConfig()
     """Domain randomisation, action EMA and observation history (``mjx_dex.domain``)."""
@@ -119,6 +124,7 @@ class HandManipulateConfig:
             check(getattr(self, name) > 0, name, f"must be > 0, got {getattr(self, name)}")
         substeps = self.ctrl_dt_s / self.sim_dt_s
         check(abs(substeps - round(substeps)) < 1e-6, "ctrl_dt_s", f"{self.ctrl_dt_s} is not a multiple of sim_dt_s={self.sim_dt_s}")
+        check(0 < self.goal_yaw_range_rad <= np.pi, "goal_yaw_range_rad", f"must be in (0, pi], got {self.goal_yaw_range_rad}")
         check(self.episode_length >= 1, "episode_length", f"must be >= 1, got {self.episode_length}")
         for name in ("success_bonus", "drop_penalty", "position_weight_per_m", "ext_weight", "hand_weight",
                      "initial_joint_noise_rad", "initial_position_noise_m", "goal_position_range_m"):  # fmt: skip
@@ -199,7 +205,7 @@ class HandManipulate(MjxTask):
             pose_rng, (3,), minval=-1.0, maxval=1.0
         ) * jnp.array([1.0, 1.0, 0.0])
         object_quat = qmath.quat_mul(self._yaw_quat(yaw_rng), self._rest_quat)
-        goal_quat, goal_position = self._sample_goal(goal_rng)
+        goal_quat, goal_position = self._sample_goal(goal_rng, object_quat)
 
         qpos = self._key_qpos.at[self._hand_qpos_adr].set(hand_qpos)
         qpos = qpos.at[self._object_qpos_adr : self._object_qpos_adr + 7].set(
@@ -246,7 +252,7 @@ class HandManipulate(MjxTask):
 
         rng, goal_rng = jax.random.split(state.info["rng"])
         if cfg.resample_goal_on_success:
-            new_quat, new_position = self._sample_goal(goal_rng)
+            new_quat, new_position = self._sample_goal(goal_rng, goal_quat)
             goal_quat = jnp.where(reached, new_quat, goal_quat)
             goal_position = jnp.where(reached, new_position, goal_position)
             successes = state.info["consecutive_successes"] + reached
@@ -271,14 +277,18 @@ class HandManipulate(MjxTask):
 
     # -- pieces -------------------------------------------------------------------
 
-    def _yaw_quat(self, rng: jax.Array) -> jax.Array:
-        angle = jax.random.uniform(rng, (), minval=-jnp.pi, maxval=jnp.pi)
+    def _yaw_quat(self, rng: jax.Array, range_rad: float = np.pi) -> jax.Array:
+        angle = jax.random.uniform(rng, (), minval=-range_rad, maxval=range_rad)
         return qmath.quat_from_axis_angle(jnp.array([0.0, 0.0, 1.0]), angle)
 
-    def _sample_goal(self, rng: jax.Array) -> tuple[jax.Array, jax.Array]:
+    def _sample_goal(self, rng: jax.Array, around_quat: jax.Array) -> tuple[jax.Array, jax.Array]:
+        """A goal (quaternion, position); ``rotate_z`` with ``goal_yaw_range_rad`` < pi turns
+        ``around_quat`` (the object's start, or the goal just reached) by at most that."""
         yaw_rng, face_rng, free_rng, position_rng = jax.random.split(rng, 4)
         variant = self.config.variant
-        if variant == "rotate_z":
+        if variant == "rotate_z" and self.config.goal_yaw_range_rad < np.pi:
+            goal_quat = qmath.quat_mul(self._yaw_quat(yaw_rng, self.config.goal_yaw_range_rad), around_quat)
+        elif variant == "rotate_z":
             goal_quat = qmath.quat_mul(self._yaw_quat(yaw_rng), self._rest_quat)
         elif variant == "rotate_parallel":
             face = self._cube_rotations[jax.random.randint(face_rng, (), 0, 24)]

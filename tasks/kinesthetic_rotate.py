@@ -57,6 +57,15 @@ in the object frame, z along the cylinder axis):
   t in {-1, -2/3, -1/3, 1/3, 2/3, 1} (from [-r, 0, -d] to [r, 0, d] and from
   [0, -r, -d] to [0, r, d]).
 
+The paper's unseen-CoM set also has 12 objects, but three of them are training objects
+(Fig. 7 (c): "twelve test objects, including three known objects"; 15 novel objects in
+all with the six of unseen mass). Ours are 12 novel configurations: the text gives no
+training CoM coordinates, our reading of the training CoMs (centre and half offsets) puts
+none of them on the two lines, and moving them there would change ``train`` and
+``unseen_mass`` under the committed GPU result (docs/results/kinesthetic/). So our
+``unseen_com`` score is over 12 novel objects where the paper's is over 9 novel and 3
+known ones: ours is the harder test, and the known objects' score is the ``train`` row.
+
 The inertia of every object is that of a uniform cylinder of its mass about its CoM.
 """
 

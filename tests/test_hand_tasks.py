@@ -131,3 +131,19 @@ def test_full_variant_draws_goal_positions_near_the_resting_position():
     extent = task.config.goal_position_range_m
     assert np.all(np.abs(offset[:, :2]) <= extent + 1e-6) and np.all((offset[:, 2] >= 0) & (offset[:, 2] <= extent + 1e-6))
     assert offset.std(axis=0).min() > extent / 10
+
+
+def test_a_goal_yaw_range_draws_rotate_z_goals_near_the_start():
+    """goal_yaw_range_rad < pi: the goal is the starting orientation turned by at most that
+    about z, so the reset's orientation error is within it; pi keeps Gymnasium's uniform goal."""
+    from mjx_dex.config import ConfigError
+
+    task = tasks.make("hand_block", variant="rotate_z", goal_yaw_range_rad=0.3)
+    states = jax.jit(jax.vmap(task.reset))(jax.random.split(jax.random.PRNGKey(0), 64))
+    error = np.asarray(states.metrics["orientation_error_rad"])
+    assert error.max() <= 0.3 + 1e-4 and error.mean() > 0.1
+    uniform = jax.jit(jax.vmap(tasks.make("hand_block", variant="rotate_z").reset))(jax.random.split(jax.random.PRNGKey(0), 64))
+    assert np.asarray(uniform.metrics["orientation_error_rad"]).max() > 1.0
+    for bad in (0.0, 4.0):
+        with pytest.raises(ConfigError, match="goal_yaw_range_rad"):
+            tasks.default_config("hand_block", goal_yaw_range_rad=bad)

@@ -185,8 +185,9 @@ def test_a_needle_below_the_table_ends_the_episode_with_failure(task, compiled, 
 
 
 def test_the_untouched_needle_rests_on_the_table(run):
-    """It stays put (within 0.2 mm, 0.01 rad); float32 contact noise gives brief angular-velocity
-    spikes of a few rad/s that move it by less than that (module docstring, "Not modelled")."""
+    """It stays put (within 0.2 mm, 0.01 rad). The resting contact settles without overshoot, so
+    the needle never lifts off and falls back (the dips that once depended on the CPU's
+    instruction set; the scene's header says why)."""
     records = run["records"]
     np.testing.assert_allclose(records["metrics"]["needle_height_m"][:, STILL_ENV], 0.0008, atol=2e-4)
     needle = records["qpos"][:, STILL_ENV, 8:]

@@ -15,7 +15,14 @@
   Contacts: every geom has contype = conaffinity = 0; only these pairs collide: each jaw against each
   needle capsule (class grip: condim 4, friction 1, torsional 2 mm, solref 0.008 1 = 2 timesteps,
   solimp 0.99 0.999 0.2 mm: softer impedance let the gripped wire creep out of the jaws within 2-5 s)
-  and each capsule against the table (class rest: condim 3, friction 0.5). MJX contacts: 2 per
+  and each capsule against the table (class rest: condim 3, friction 0.5, solref 0.008 4 = 2
+  timesteps overdamped, solimp 0.9 0.999 0.2 mm: the needle rests about 20 um deep. With the
+  grip class's critically damped 0.99 impedance the resting needle fell into a limit cycle: the
+  stiff contact pushed it out past its rest height in the discrete step, every contact turned
+  inactive (distance > 0), it fell freely for a substep (39 mm/s) and sank 0.1-0.25 mm, every 6
+  to 7 control steps; whether a dip crossed the rest test's 0.2 mm depended on float32 rounding,
+  so on the instruction set (it failed on an AVX-512 CPU). Overdamped and softer at first touch,
+  it settles without overshoot under --xla_cpu_max_isa AVX2, AVX and SSE4_2). MJX contacts: 2 per
   capsule-box pair, 60 in all.
 -->
 <mujoco model="needle_handover">
@@ -37,7 +44,7 @@
       <pair condim="4" friction="1 1 0.002 0.0001 0.0001" solref="0.008 1" solimp="0.99 0.999 0.0002"/>
     </default>
     <default class="rest">
-      <pair condim="3" friction="0.5 0.5 0.005 0.0001 0.0001" solref="0.008 1" solimp="0.99 0.999 0.0002"/>
+      <pair condim="3" friction="0.5 0.5 0.005 0.0001 0.0001" solref="0.008 4" solimp="0.9 0.999 0.0002"/>
     </default>
   </default>
 
