@@ -121,7 +121,7 @@ def test_cli_lists_experiments_and_refuses_unknown_names(capsys):
     assert main(["--list"]) == 0
     assert "quickstart" in capsys.readouterr().out
     assert main(["no_such_experiment"]) == 2
-    assert "unknown experiment 'no_such_experiment'; known experiments: collect_demos, grasp_algos, kinesthetic, marl_vs_single, needle, pirl, quickstart" in capsys.readouterr().err
+    assert "unknown experiment 'no_such_experiment'; known experiments: collect_demos, grasp_algos, hand_block_fast, kinesthetic, marl_vs_single, needle, pirl, quickstart" in capsys.readouterr().err
     assert main(["quickstart", "--agent.num_envs", "0"]) == 2
     assert "num_envs" in capsys.readouterr().err
     assert main(["quickstart", "--task_name", "hand_cube"]) == 2
