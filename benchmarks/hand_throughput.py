@@ -65,38 +65,32 @@ def bare_physics_rate(task, num_envs: int, scan_steps: int, repeats: int) -> flo
     return num_envs * scan_steps / time_call(run, data, repeats=repeats)
 
 
-def wrapped_task_rate(task, num_envs: int, scan_steps: int, repeats: int) -> float:
-    env = wrap_for_training(task, task.config.episode_length)
-    state = jax.jit(env.reset)(jax.random.split(jax.random.PRNGKey(0), num_envs))
+def random_action_rate(reset, step, action_size: int, num_envs: int, scan_steps: int, repeats: int) -> float:
+    """Env steps/s of batched ``step`` (on states from batched ``reset``) with uniform random actions, inside a ``lax.scan``."""
+    state = jax.jit(reset)(jax.random.split(jax.random.PRNGKey(0), num_envs))
 
     @jax.jit
     def run(state, rng):
         def control_step(carry, _):
             state, rng = carry
             rng, action_rng = jax.random.split(rng)
-            action = jax.random.uniform(action_rng, (num_envs, env.action_size), minval=-1.0, maxval=1.0)
-            return (env.step(state, action), rng), None
+            action = jax.random.uniform(action_rng, (num_envs, action_size), minval=-1.0, maxval=1.0)
+            return (step(state, action), rng), None
 
         return jax.lax.scan(control_step, (state, rng), None, length=scan_steps)[0]
 
     return num_envs * scan_steps / time_call(run, state, jax.random.PRNGKey(1), repeats=repeats)
+
+
+def wrapped_task_rate(task, num_envs: int, scan_steps: int, repeats: int) -> float:
+    """Env steps/s of the full training stack (``wrap_for_training``) with random actions."""
+    env = wrap_for_training(task, task.config.episode_length)
+    return random_action_rate(env.reset, env.step, env.action_size, num_envs, scan_steps, repeats)
 
 
 def task_step_rate(task, num_envs: int, scan_steps: int, repeats: int) -> float:
     """Env steps/s of the bare task, ``vmap(task.step)`` with random actions (no wrappers), inside a ``lax.scan``."""
-    state = jax.jit(jax.vmap(task.reset))(jax.random.split(jax.random.PRNGKey(0), num_envs))
-
-    @jax.jit
-    def run(state, rng):
-        def control_step(carry, _):
-            state, rng = carry
-            rng, action_rng = jax.random.split(rng)
-            action = jax.random.uniform(action_rng, (num_envs, task.action_size), minval=-1.0, maxval=1.0)
-            return (jax.vmap(task.step)(state, action), rng), None
-
-        return jax.lax.scan(control_step, (state, rng), None, length=scan_steps)[0]
-
-    return num_envs * scan_steps / time_call(run, state, jax.random.PRNGKey(1), repeats=repeats)
+    return random_action_rate(jax.vmap(task.reset), jax.vmap(task.step), task.action_size, num_envs, scan_steps, repeats)
 
 
 def round_robin_rates(programs: dict, rounds: int) -> dict[str, float]:
