@@ -147,7 +147,7 @@ class _WorkerProfile(CompileProfile):
 
 def merge(directory: str) -> dict:
     """The profiles the workers wrote to ``directory``, as one (files are disjoint
-    under ``--dist loadfile``; ``pytest_s`` is the longest worker's session)."""
+    as each file runs on one worker; ``pytest_s`` is the longest worker's session)."""
     merged, pytest_s = CompileProfile(listen=False), 0.0
     for name in sorted(os.listdir(directory)):
         with open(os.path.join(directory, name)) as f:

@@ -16,8 +16,9 @@ warm-up:
   set (``--smoke``: its ``smoke()`` config): env steps/s and gradient steps/s
   (``benchmarks/agent_throughput.py``), and ``first_iteration_s``, from building the
   agent to the end of its first iteration, with an empty compilation cache; at the
-  ``--first-iteration-envs`` counts a second child repeats that start with the cache
-  the first one filled (``first_iteration_cached_s``);
+  ``--first-iteration-envs`` counts, for the agents of ``--first-iteration-agents``, a
+  second child repeats that start with the cache the first one filled
+  (``first_iteration_cached_s``);
 - ``brax_ppo`` (tasks of ``--brax-tasks``): our PPO and Brax's ``ppo.train`` in one
   process with the same hyper-parameters (envs, unroll, minibatches, epochs, network
   sizes and activation, observation normalisation), env steps/s after compilation for
@@ -33,6 +34,12 @@ measure skipped; an agent that cannot run a task is recorded with the reason onc
 (DQN needs a ``discrete_actions`` table). ``bc`` is not in the suite: it learns from
 a dataset and steps no environment. ``residual_ppo`` acts around a freshly initialised
 PPO policy of the default size (its forward pass is what costs, not its quality).
+
+Each row's children get a fresh, empty persistent compilation cache, so that a start is
+cold. ``--cache-dir DIR`` makes every child use DIR instead (rows record
+``compilation_cache``: ``fresh`` or ``shared``): programs two rows share compile once
+and a rerun finds them all, which is what a test of the suite's plumbing wants, but
+``first_iteration_s`` then times a start with whatever DIR holds, not a cold one.
 
 The ``--out`` JSON is read back at start: rows measured before on the same device are
 kept and not measured again, so ``--time-budget-s`` runs the suite in chunks.
@@ -252,14 +259,16 @@ def save(path: str, environment: dict, rows: list[dict]) -> None:
 def measure_row(plan: dict, args, environment: dict) -> dict:
     settings = {"scan_steps": args.scan_steps, "repeats": args.repeats, "iterations": args.iterations, "warmup": args.warmup,
                 "smoke": args.smoke, "brax_epochs": args.brax_epochs}  # fmt: skip
-    with tempfile.TemporaryDirectory(prefix="suite_cache_") as cache_dir:
-        spec = {**plan, **settings, "cache_dir": cache_dir}
+    with tempfile.TemporaryDirectory(prefix="suite_cache_") as fresh_cache_dir:
+        spec = {**plan, **settings, "cache_dir": args.cache_dir or fresh_cache_dir}
         status, result = call_child(spec, args.row_timeout_s)
-        row = {**plan, "device": environment["device"], "status": status, **settings}
+        row = {**plan, "device": environment["device"], "status": status, **settings,
+               "compilation_cache": "shared" if args.cache_dir else "fresh"}  # fmt: skip
         if status != "ok":
             return {**row, "reason": result}
         row.update(result)
-        if plan["kind"] == "train" and plan["num_envs"] in args.first_iteration_envs:
+        timed_start = plan["num_envs"] in args.first_iteration_envs and plan["agent"] in args.first_iteration_agents
+        if plan["kind"] == "train" and timed_start:
             status, cached = call_child({**spec, "first_iteration_only": True}, args.row_timeout_s)
             row["first_iteration_cached_s"] = cached["first_iteration_s"] if status == "ok" else None
     return row
@@ -313,6 +322,8 @@ def markdown(environment: dict, rows: list[dict]) -> str:
     """One table per task: env steps/s per env count for each measure, then the training rows' details."""
     versions = ", ".join(f"{k} {v}" for k, v in environment["versions"].items())
     lines = [f"Device: {environment['device']} ({environment['platform']}); {versions}; {environment['date']}.", ""]
+    if any(r.get("compilation_cache") == "shared" for r in rows):
+        lines += ["The rows shared one compilation cache (`--cache-dir`): first-iteration times are not cold starts.", ""]
     for task in dict.fromkeys(r["task"] for r in rows):
         task_rows = [r for r in rows if r["task"] == task]
         agents = list(dict.fromkeys(r["agent"] for r in task_rows if r["kind"] == "train"))
@@ -393,6 +404,8 @@ def parse_args(argv=None):
     parser.add_argument("--agents", default=",".join(AGENTS), help=f"comma-separated among {', '.join(AGENTS)}")
     parser.add_argument("--num-envs", default="1024,4096,8192,16384,32768")
     parser.add_argument("--first-iteration-envs", default="8192", help="env counts whose start is also timed with the cache")
+    parser.add_argument("--first-iteration-agents", default=",".join(AGENTS), help="agents whose start is also timed with the cache")
+    parser.add_argument("--cache-dir", default="", help="one compilation cache for every child (default: a fresh one per row)")
     parser.add_argument("--brax-tasks", default="hand_block,kinesthetic_rotate", help="tasks with the Brax ppo.train row; empty: none")
     parser.add_argument("--brax-envs", default="8192")
     parser.add_argument("--brax-epochs", type=int, default=3, help="Brax training epochs of --iterations steps; the last is timed")
@@ -412,9 +425,11 @@ def parse_args(argv=None):
         if name not in tasks.list_tasks():
             parser.error(f"--tasks: unknown task {name!r}; known: {', '.join(tasks.list_tasks())}")
     args.agents = [a for a in args.agents.split(",") if a]
-    for name in args.agents:
-        if name not in AGENTS:
-            parser.error(f"--agents: {name!r} is not among {', '.join(AGENTS)}")
+    args.first_iteration_agents = [a for a in args.first_iteration_agents.split(",") if a]
+    for flag, names in (("--agents", args.agents), ("--first-iteration-agents", args.first_iteration_agents)):
+        for name in names:
+            if name not in AGENTS:
+                parser.error(f"{flag}: {name!r} is not among {', '.join(AGENTS)}")
     numbers = {}
     for flag in ("num_envs", "first_iteration_envs", "brax_envs"):
         try:

@@ -1,6 +1,7 @@
 """Shared test setup: JAX's persistent compilation cache outside the repository, and
 session-scoped compiled objects so that each expensive function compiles once."""
 
+import collections
 import os
 
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
@@ -16,23 +17,43 @@ jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
 jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
 
 
-# Files whose module fixtures compile whole experiments, longest first. Collected
-# first so that pytest-xdist (--dist loadfile, no reordering by test count) starts
-# them on different workers and fills in with the short files.
-SLOW_FILES_FIRST = (
-    "test_needle_experiment.py", "test_kinesthetic_experiment.py", "test_marl.py", "test_grasp_algos.py", "test_pirl.py",
-    "test_benchmark_suite.py", "test_runs.py",
-    "test_eval.py", "test_prosthetic_grasp.py", "test_space_grasp.py", "test_gym.py", "test_needle.py", "test_brax_compat.py",
-    "test_notebooks.py",
-)  # fmt: skip
+COLD_FILE_SECONDS = {
+    "test_kinesthetic_experiment.py": 775, "test_marl.py": 758, "test_needle_experiment.py": 529, "test_pirl.py": 475,
+    "test_grasp_algos.py": 474, "test_brax_compat.py": 480, "test_gym.py": 406, "test_vision.py": 403,
+    "test_benchmark_suite.py": 350, "test_runs.py": 334, "test_hand_tasks.py": 286, "test_needle.py": 259, "test_eval.py": 223,
+    "test_space_grasp.py": 206, "test_notebooks.py": 206, "test_prosthetic_grasp.py": 158, "test_properties.py": 119,
+    "test_wrappers.py": 95, "test_packaging.py": 83, "test_ppo.py": 75, "test_kinesthetic_task.py": 68,
+    "test_multi_device.py": 58, "test_render.py": 57, "test_multi_critic.py": 56, "test_ppo_reference.py": 49,
+    "test_reproduce.py": 40,
+}  # fmt: skip
+"""Seconds of one worker per test file with an empty compilation cache, on a 2-core CI machine
+(compile profile of main 4ee29ee, docs/performance.md; the two files changed since by
+estimate): the weights of the split between workers. A file not listed weighs 1 s per test."""
 
 
-def pytest_collection_modifyitems(items):
-    def rank(item):
-        name = item.path.name
-        return SLOW_FILES_FIRST.index(name) if name in SLOW_FILES_FIRST else len(SLOW_FILES_FIRST)
+def worker_of_file(weights: dict[str, float], workers: int) -> dict[str, int]:
+    """Longest file first onto the least loaded worker (LPT): each file's worker."""
+    loads, assignment = [0.0] * workers, {}
+    for name in sorted(weights, key=lambda n: (-weights[n], n)):
+        assignment[name] = loads.index(min(loads))
+        loads[assignment[name]] += weights[name]
+    return assignment
 
-    items.sort(key=rank)
+
+def pytest_collection_modifyitems(config, items):
+    """Under ``--dist loadgroup`` (pyproject.toml) the files are split between the xdist
+    workers once, by ``COLD_FILE_SECONDS``, each worker's share one group: each file runs
+    whole on one worker (its module fixtures are built once), and the shares are balanced
+    by measurement rather than by the order in which workers ask for the next file (which
+    left one worker idle for 19 of the 70 minutes of the cold suite at 4ee29ee)."""
+    workers = int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "0"))
+    if workers < 2 or not getattr(config.option, "loadgroup", False):  # xdist sets it on its workers
+        return
+    counts = collections.Counter(item.path.name for item in items)
+    weights = {name: COLD_FILE_SECONDS.get(name, float(count)) for name, count in counts.items()}
+    assignment = worker_of_file(weights, workers)
+    for item in items:
+        item.add_marker(pytest.mark.xdist_group(f"worker{assignment[item.path.name]}"))
 
 
 @pytest.fixture(scope="session")

@@ -1,4 +1,10 @@
-"""benchmarks/suite.py at a tiny size on CPU: every kind of row produces every field (no speed is checked)."""
+"""benchmarks/suite.py at a tiny size on CPU: every kind of row produces every field (no speed is checked).
+
+The tiny suite shares the test session's compilation cache (``--cache-dir``): its rows'
+programs compile once (the Brax row's own PPO is the PPO row's program) and a warm
+cache serves them all; one agent (PPO) proves the timed start with the cache. The agents
+are those with their own path through the suite: PPO (a training row), residual PPO (its
+base policy) and DQN (refused by a task without discrete actions); SAC's row is PPO's."""
 
 import importlib.util
 import json
@@ -9,8 +15,10 @@ import sys
 import pytest
 
 SUITE = os.path.join(os.path.dirname(__file__), os.pardir, "benchmarks", "suite.py")
-TINY = ["--tasks", "space_grasp", "--num-envs", "2", "--first-iteration-envs", "2", "--brax-tasks", "space_grasp",
-        "--brax-envs", "4", "--smoke", "--scan-steps", "2", "--repeats", "1", "--iterations", "1"]  # fmt: skip
+TINY = ["--tasks", "space_grasp", "--agents", "ppo,dqn,residual_ppo", "--num-envs", "2", "--first-iteration-envs", "2",
+        "--first-iteration-agents", "ppo", "--brax-tasks", "space_grasp", "--brax-envs", "2", "--smoke", "--scan-steps", "2", "--repeats", "1", "--iterations", "1",
+        "--cache-dir", os.environ["MJX_DEX_COMPILATION_CACHE"]]  # fmt: skip
+"""``MJX_DEX_COMPILATION_CACHE``: tests/conftest.py sets it (the session's cache)."""
 
 
 def suite_module():
@@ -39,8 +47,8 @@ def test_every_row_kind_produces_its_fields(tiny_suite):
     _, result = tiny_suite
     assert set(result["environment"]) >= {"device", "platform", "versions", "date"}
     rows = {(r["kind"], r["agent"]): r for r in result["rows"]}
-    assert set(rows) == {("bare", None), ("task", None), ("train", "ppo"), ("train", "sac"), ("train", "dqn"),
-                         ("train", "residual_ppo"), ("brax_ppo", "ppo")}  # fmt: skip
+    assert set(rows) == {("bare", None), ("task", None), ("train", "ppo"), ("train", "dqn"), ("train", "residual_ppo"),
+                         ("brax_ppo", "ppo")}  # fmt: skip
     for (kind, agent), row in rows.items():
         if (kind, agent) == ("train", "dqn"):
             continue
@@ -49,10 +57,12 @@ def test_every_row_kind_produces_its_fields(tiny_suite):
             assert field in row, (kind, agent, field)
         assert row["env_steps_per_second"] > 0 and row["peak_memory_bytes"] > 0
         assert row["memory_source"] == "host_rss"  # the CPU backend reports no device memory
-    for agent in ("ppo", "sac", "residual_ppo"):
+        assert row["compilation_cache"] == "shared"
+    for agent in ("ppo", "residual_ppo"):
         train = rows[("train", agent)]
         assert train["gradient_steps_per_second"] > 0 and train["first_iteration_s"] > 0
-        assert train["first_iteration_cached_s"] > 0  # the second start, with the first one's cache
+        assert ("first_iteration_cached_s" in train) == (agent == "ppo")  # --first-iteration-agents
+    assert rows[("train", "ppo")]["first_iteration_cached_s"] > 0  # the second start, with the first one's cache
     assert rows[("brax_ppo", "ppo")]["brax_env_steps_per_second"] > 0
 
 
@@ -68,6 +78,7 @@ def test_markdown_and_plots(tiny_suite):
     text = (directory / "suite.md").read_text()
     assert "### space_grasp" in text and "| envs | bare mjx.step | task step | task / bare |" in text
     assert "ours / Brax" in text and "first iteration cold s" in text
+    assert "shared one compilation cache" in text
     assert (directory / "plots" / "scaling_space_grasp.png").stat().st_size > 0
 
 
@@ -86,6 +97,7 @@ def test_rows_already_measured_are_kept_not_remeasured(tiny_suite, tmp_path):
     [
         (["--tasks", "hand_blok"], "unknown task 'hand_blok'"),
         (["--agents", "ppo,bc"], "'bc' is not among"),
+        (["--first-iteration-agents", "sacc"], "--first-iteration-agents: 'sacc' is not among"),
         (["--num-envs", "8k"], "--num-envs: comma-separated integers"),
         (["--num-envs", "0"], "--num-envs: env counts must be >= 1"),
     ],

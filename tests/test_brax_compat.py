@@ -64,3 +64,36 @@ def test_every_task_runs_inside_brax_own_training_wrappers():
         final, rewards = jax.eval_shape(rollout, jax.random.split(jax.random.PRNGKey(0), 2))
         assert rewards.shape == (2, 2), name
         assert {"steps", "truncation", "first_obs"} <= set(final.info), name
+
+
+def test_brax_ppo_trains_with_its_default_wrapping_on_a_hand_and_an_arm_task():
+    """A new user's first try: Brax's ``ppo.train`` without ``wrap_env_fn`` (Brax's own
+    Vmap, Episode and AutoReset wrappers) runs two training steps on hand_block and on the
+    space_grasp arm (evaluation off: the training epoch is the program under test)."""
+    import functools
+
+    from brax.training.agents.ppo import networks as ppo_networks, train as brax_ppo
+
+    from mjx_dex import brax_compat, tasks
+
+    patched_before = "device_put_replicated" in vars(jax)
+    brax_compat.patch_jax()
+    try:
+        for name in ("hand_block", "space_grasp"):
+            task = tasks.make(name, episode_length=16)
+            steps = []
+            _, params, metrics = brax_ppo.train(
+                environment=task, episode_length=task.config.episode_length, num_timesteps=64, num_envs=8,
+                batch_size=8, num_minibatches=1, unroll_length=4, num_updates_per_batch=1, num_evals=1,
+                run_evals=False, normalize_observations=True, seed=0,
+                progress_fn=lambda step, _: steps.append(step),
+                network_factory=functools.partial(ppo_networks.make_ppo_networks, policy_obs_key="state",
+                                                  value_obs_key="privileged_state",
+                                                  policy_hidden_layer_sizes=(16,), value_hidden_layer_sizes=(16,)),
+            )  # fmt: skip
+            assert steps == [64], name  # two training steps of 8 envs x unroll 4
+            assert all(np.all(np.isfinite(np.asarray(leaf))) for leaf in jax.tree.leaves(params)), name
+            assert np.isfinite(float(metrics["training/policy_loss"])), name
+    finally:
+        if not patched_before and "device_put_replicated" in vars(jax):
+            del jax.device_put_replicated
