@@ -375,17 +375,21 @@ def run(config, resume: str | None = None, run_dir: str | None = None) -> str:
     if first_iteration == 0:
         evaluate(0)
     bar = tqdm(total=total, initial=first_iteration, disable=not config.run.progress, unit="it", dynamic_ncols=True)
-    last_time, timing, postfix, faults = None, {}, {}, {}
+    # Training rate: the iterations after this chunk's first (which holds the compilation),
+    # each timed from its call to its logged metrics, so evaluations and checkpoints are out.
+    timing, postfix, faults = {}, {}, {}
+    timed_iterations, timed_s = 0, 0.0
     for iteration in range(first_iteration + 1, total + 1):
+        iteration_start = time.perf_counter()
         train_state, metrics = trainer.iteration(train_state)
         means = log("train.csv", iteration, metrics)
         now = time.perf_counter()
-        if last_time is None:
+        if iteration == first_iteration + 1:
             timing["seconds_to_first_iteration"] = now - start
         else:
-            timing["env_steps_per_second"] = steps_per_iteration / (now - last_time)
-        last_time = now
-        postfix["steps/s"] = f"{timing.get('env_steps_per_second', 0.0):.0f}"
+            timed_iterations, timed_s = timed_iterations + 1, timed_s + (now - iteration_start)
+            timing["env_steps_per_second"] = steps_per_iteration * timed_iterations / timed_s
+            postfix["steps/s"] = f"{steps_per_iteration / (now - iteration_start):.0f}"
         for name, label in (("train/diverged", "diverged"), ("train/skipped_updates", "skipped")):
             faults[label] = faults.get(label, 0.0) + means.get(name, 0.0) * config.run.num_seeds
             if faults[label] > 0:
