@@ -181,7 +181,10 @@ def smoke(config):
 
 
 def grasp_algos():
-    """odeyemi2024prosthetic: SAC vs PPO vs DQN grasping with a prosthetic hand at one env-step budget, with a learning-rate sweep."""
+    """odeyemi2024prosthetic: SAC vs PPO vs DQN grasping with a prosthetic hand at one env-step budget, with a learning-rate sweep.
+
+    The budget (6M env steps per seed) is set from a measured GPU learning curve of SAC, not
+    from the paper, which gives none (the comment below has the figures)."""
     from mjx_dex.agents.dqn import DQNConfig
     from mjx_dex.agents.sac import SACConfig
     from mjx_dex.experiments.grasp_algos import GraspAlgosExperiment
@@ -196,15 +199,21 @@ def grasp_algos():
         # proprio on each side of a transition, about 2.4 GB per seed; every checkpoint holds
         # the buffer, hence the sparse checkpoints).
         # Updates (replay ratio = sampled per collected transition; UTD = gradient steps per
-        # env step = replay ratio / batch): SAC ratio 16 (UTD 1/256), DQN 8 (1/512), so at
-        # 2M env steps SAC takes 61 x 128 = 7,808 gradient steps and DQN 3,904. Massively
+        # env step = replay ratio / batch): SAC ratio 16 (UTD 1/256), DQN 8 (1/512). Massively
         # parallel off-policy methods run at ratios of 16 (FastTD3 on Isaac Lab, 4096 envs;
         # Parallel Q-Learning) to 64 (FastTD3 on Playground, 1024 envs, batch 32768, 2
-        # updates per step) and 256 (Brax SAC on hopper), and FastTD3 needed tens of millions
-        # of env steps on the Shadow cube; so the sweep adds ratio x4 (SAC 64, DQN 32), and
-        # the 2M-step budget is provisional until a GPU learning curve shows SAC's and DQN's
-        # success flat at its end (issue 24's grasp_algos run). DQN copies its target every
-        # 64 gradient steps (one iteration's, as before the period was counted in steps).
+        # updates per step) and 256 (Brax SAC on hopper), so the sweep adds ratio x4 (SAC 64,
+        # DQN 32). DQN copies its target every 64 gradient steps (one iteration's).
+        # Budget, from a measured curve (one H100, 2026-12-22, main dd95808,
+        # docs/results/grasp_algos/h100_2026-12-22_sac): SAC at 2M env steps per seed (3 seeds)
+        # ended mid-rise at 0% success: evaluation return -17.4 -> 7.2, 1.4 digits touching
+        # the object and rising, the object pressed 4 mm down, not yet lifted, the return
+        # still gaining about 2 per 100k env steps at the end; at 3x the learning rate the
+        # same stage came at 1.3M. So 2M would decide the comparison by under-training. 6M
+        # (3x) is the most whose SAC run (3 seeds, 48k env steps/s, 72 s to the first
+        # iteration there) fits one 10-minute device call with its replay buffer, which
+        # cannot travel between machines; a 6M curve whose success still climbs at its end
+        # is the case for more (a run resumes from its checkpoint while the machine stays warm).
         # Every network reads the wrist depth image and the hand's proprioception, the critics as the
         # policies (GraspAlgosExperiment's docstring says why).
         ppo=PPOConfig(num_envs=2048, unroll_length=16, num_minibatches=8, num_epochs=4, num_eval_envs=256,
@@ -215,7 +224,7 @@ def grasp_algos():
         dqn=DQNConfig(num_envs=2048, unroll_length=16, batch_size=4096, replay_ratio=8.0, replay_capacity=1_048_576,
                       min_replay_size=32_768, target_update_period=64, num_eval_envs=256, policy_obs_key="proprio",
                       image_obs_key="depth"),
-        env_steps=2_000_000,
+        env_steps=6_000_000,
         run=RunConfig(num_seeds=3, eval_every=10, checkpoint_every=100),
     )
 

@@ -123,14 +123,16 @@ class GraspAlgosExperiment:
         return dataclasses.replace(config, num_iterations=num_iterations, **changes)
 
     def runs(self) -> list[tuple[str, float, Experiment]]:
-        """(agent, learning-rate factor, Experiment) of the learning-rate runs; ``replay_runs`` has the others."""
+        """(agent, learning-rate factor, Experiment) of the learning-rate runs, in training order:
+        every agent at factor 1 (the comparison itself) before any sweep run, so a chunked run
+        that stops early has the comparison first; ``replay_runs`` has the others."""
         return [
             (agent, factor, Experiment(
                 name=f"{self.name}/{agent}/{run_name(factor)}", task_name="prosthetic_grasp", task=self.task,
                 agent_name=agent, agent=self.agent_config(agent, factor), run=self.run,
             ))  # fmt: skip
+            for factor in sorted(self.learning_rate_factors, key=lambda f: f != 1.0)
             for agent in self.agents
-            for factor in self.learning_rate_factors
         ]
 
     def agent_experiment(self, agent: str, replay_ratio_factor: float) -> Experiment:

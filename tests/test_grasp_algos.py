@@ -4,6 +4,7 @@ import csv
 import dataclasses
 import shutil
 
+import jax
 import numpy as np
 import pytest
 
@@ -11,6 +12,7 @@ from mjx_dex import agents, tasks
 from mjx_dex.experiments import configs
 from mjx_dex.config import ConfigError
 from mjx_dex.experiments.grasp_algos import anova_and_tukey, replay_figures, run_name, write_report
+from mjx_dex.experiments import runner
 from mjx_dex.experiments.runner import final_rows
 from mjx_dex.experiments.run import main
 
@@ -29,6 +31,8 @@ def test_equal_budgets_and_scaled_learning_rates():
         rates = [f.name for f in dataclasses.fields(base) if f.name.endswith("learning_rate")]
         assert rates and all(getattr(experiment.agent, n) == pytest.approx(getattr(base, n) * factor) for n in rates)
     assert len(config.runs()) == len(config.agents) * len(config.learning_rate_factors)
+    order = [(agent, factor) for agent, factor, _ in config.runs()]
+    assert order[: len(config.agents)] == [(agent, 1.0) for agent in config.agents]  # the comparison trains first
 
 
 def test_the_replay_ratio_sweep_scales_only_the_replay_agents_and_reports_their_updates():
@@ -106,7 +110,8 @@ def test_report_tables_from_recorded_final_evaluations(tmp_path):
         per_object = {name: (0.4, 0.4) if name == objects[0] else (0.0, 0.0) for name in objects}
         _write_final_evaluation(tmp_path / agent / run_name(factor), experiment.agent.num_iterations,
                                 [value - 0.05, value + 0.05], per_object)  # fmt: skip
-    assert final_rows(tmp_path / "dqn" / run_name(3.0), config.runs()[-2][2]) is None
+    dqn_x3 = next(e for a, f, e in config.runs() if (a, f) == ("dqn", 3.0))
+    assert final_rows(tmp_path / "dqn" / run_name(3.0), dqn_x3) is None
     report = open(write_report(str(tmp_path), config)).read()
     assert "| sac | 0.900 ± " in report and "| 0.990 |" in report
     assert f" | {' | '.join(objects)} |" in report
@@ -158,3 +163,40 @@ def test_an_unfinished_run_copied_back_without_checkpoints_trains_again(experime
     assert main(["grasp_algos", "--smoke", "--resume", str(copy), "--run.progress", "false"]) == 0
     retrained = final_rows(unfinished, experiment)
     assert retrained == final_rows(experiment_dir / agent / run_name(factor), experiment)
+
+
+def encoders(params) -> list:
+    """The parameter subtrees named ``encoder`` (agents.vision's conv encoders) in a network's parameters."""
+    found = []
+
+    def visit(tree):
+        if isinstance(tree, (tuple, list)):
+            for sub in tree:
+                visit(sub)
+        elif isinstance(tree, dict):
+            for name, sub in tree.items():
+                (found.append(sub) if name == "encoder" else visit(sub))
+
+    visit(params)
+    return found
+
+
+@pytest.mark.parametrize("agent", ["ppo", "sac", "dqn"])
+def test_each_agent_trains_its_encoders_on_the_depth_image(experiment_dir, agent):
+    """Every network of the comparison has its own conv encoder on the wrist depth image, and
+    training moves each of them. The smoke experiment's kept trainers (``runner.trainer_for``)
+    run it, so the fixture's compiled programs serve this test too."""
+    config = configs.smoke(configs.grasp_algos())
+    experiment = next(e for a, f, e in config.runs() if (a, f) == (agent, 1.0))
+    trainer = runner.trainer_for(experiment)
+    state = trainer.start(runner.seed_keys(experiment), runner.eval_keys(experiment, 0))
+    params = {"ppo": lambda s: s.params, "sac": lambda s: (s.policy_params, s.q_params), "dqn": lambda s: s.q_params}[agent]
+    before = encoders(jax.device_get(params(state)))
+    assert len(before) == {"ppo": 2, "sac": 2, "dqn": 1}[agent]  # one per network: policy and value, actor and critics, Q
+    for _ in range(3):
+        state, _ = trainer.iteration(state)
+    after = encoders(jax.device_get(params(state)))
+    assert all(np.all(np.isfinite(leaf)) for leaf in jax.tree.leaves(after))
+    assert all(not np.allclose(jax.tree.leaves(b)[0], jax.tree.leaves(a)[0]) for b, a in zip(before, after))
+    evaluation = trainer.evaluate(state, runner.eval_keys(experiment, 3))
+    assert np.all(np.isfinite(np.asarray(evaluation["eval/episode/return"])))

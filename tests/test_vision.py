@@ -1,5 +1,6 @@
 """Image observations: the conv encoder in front of PPO's, SAC's and DQN's networks (agents.vision) on
-prosthetic_grasp's wrist depth camera, at smoke size."""
+prosthetic_grasp's wrist depth camera. That each agent trains its encoders is tested on the
+grasp_algos smoke experiment's trainers (test_grasp_algos), whose programs it shares."""
 
 import dataclasses
 
@@ -15,24 +16,6 @@ from mjx_dex.config import ConfigError
 from mjx_dex.models.networks import ImageEncoder
 
 TASK = tasks.make("prosthetic_grasp", observation="state_depth", episode_length=10)
-IMAGE = {"image_obs_key": "depth"}
-SIZES = {"ppo": {}, "sac": {}, "dqn": {}}
-
-
-def encoders(params) -> list:
-    """The parameter subtrees of every image encoder in a network's parameters."""
-    found = []
-
-    def visit(tree):
-        if isinstance(tree, (tuple, list)):
-            for sub in tree:
-                visit(sub)
-        elif isinstance(tree, dict):
-            for name, sub in tree.items():
-                (found.append(sub) if name == "encoder" else visit(sub))
-
-    visit(params)
-    return found
 
 
 def test_the_encoder_sees_an_object_enter_the_wrist_cameras_view():
@@ -51,24 +34,6 @@ def test_the_encoder_sees_an_object_enter_the_wrist_cameras_view():
     encoder = ImageEncoder()
     params = encoder.init(jax.random.PRNGKey(1), in_view)
     assert not np.allclose(encoder.apply(params, in_view), encoder.apply(params, out_of_view))
-
-
-@pytest.mark.parametrize("name", ["ppo", "sac", "dqn"])
-def test_each_agent_trains_its_encoders_on_the_depth_image(name):
-    config = dataclasses.replace(agents.config_class(name)().smoke(), **IMAGE)
-    agent = agents.make(name, config, TASK, TASK.config.episode_length)
-    state = jax.jit(agent.init)(jax.random.PRNGKey(0))
-    params = {"ppo": lambda s: s.params, "sac": lambda s: (s.policy_params, s.q_params), "dqn": lambda s: s.q_params}[name]
-    before = encoders(params(state))
-    assert len(before) == {"ppo": 2, "sac": 2, "dqn": 1}[name]  # one per network: policy and value, actor and critics, Q
-    iterate = jax.jit(agent.iteration)
-    for _ in range(3):
-        state, metrics = iterate(state)
-    after = encoders(params(state))
-    assert all(np.all(np.isfinite(leaf)) for leaf in jax.tree.leaves(after))
-    assert all(not np.allclose(jax.tree.leaves(b)[0], jax.tree.leaves(a)[0]) for b, a in zip(before, after))
-    evaluation = jax.jit(agent.evaluate)(state, jax.random.PRNGKey(1))
-    assert np.isfinite(float(evaluation["eval/episode/return"]))
 
 
 def test_an_image_key_that_is_no_image_is_refused():
