@@ -3,7 +3,11 @@
 Gymnasium-Robotics HandManipulateBlock/Egg semantics on our own MJCF hand
 (``assets/five_finger_hand.xml``): 24 joints, 20 position actuators, 25 Hz control.
 An action in [-1, 1]^20 is mapped linearly onto each actuator's ctrlrange (absolute
-joint targets, Gymnasium's default). A goal orientation is drawn per episode:
+joint targets, Gymnasium's default; ``action_mode="absolute"``), or, with
+``action_mode="relative"``, moves each joint target by at most ``relative_action_scale_rad``
+per control step from the last one (clipped to the ctrlrange; OpenAI's Dactyl and MuJoCo
+Playground's LEAP hand act this way), and the observation then carries the targets. A goal
+orientation is drawn per episode:
 
 - ``rotate_z``: the resting orientation turned by a random angle about world z (with
   ``goal_yaw_range_rad`` < pi: the object's starting orientation turned by at most that);
@@ -27,8 +31,9 @@ whole 100-step episode (2 per step), so ending the episode by dropping never pay
 Observations: ``"state"`` (72) = hand joint angles (24) and velocities (24), object
 position relative to its resting position (3), object quaternion (4), object linear
 and angular velocity (6), goal quaternion (4), rotation from object to goal
-R_obj^-1 R_goal (4), goal position minus object position (3). ``"privileged_state"``
-(87) adds the five fingertip positions relative to the object centre (15); fingertip
+R_obj^-1 R_goal (4), goal position minus object position (3); with relative actions
+(92) the joint targets mapped onto [-1, 1] (20) follow. ``"privileged_state"`` (87, or
+107) adds the five fingertip positions relative to the object centre (15); fingertip
 positions come from the last physics substep's kinematics.
 """
 
@@ -112,6 +117,11 @@ class HandManipulateConfig:
     """``rotate_z`` only: pi draws the goal yaw uniformly (Gymnasium); less draws it within
     +- this of the object's starting yaw (of the goal just reached, with resample_goal_on_success)."""
 
+    action_mode: Literal["absolute", "relative"] = "absolute"
+    """How an action sets the joint targets (module docstring)."""
+    relative_action_scale_rad: float = 0.1
+    """``relative`` only: the largest change of a joint target per control step (rad), at action +-1."""
+
     wrappers: WrapperConfig = WrapperConfig()
     """Domain randomisation, action EMA and observation history (``mjx_dex.domain``)."""
 
@@ -120,6 +130,9 @@ class HandManipulateConfig:
         variants = ("rotate_z", "rotate_parallel", "xyz", "full")
         check(self.variant in variants, "variant", f"{self.variant!r} is not one of {list(variants)}")
         check(self.jacobian in ("sparse", "dense"), "jacobian", f"{self.jacobian!r} is not one of ['sparse', 'dense']")
+        modes = ("absolute", "relative")
+        check(self.action_mode in modes, "action_mode", f"{self.action_mode!r} is not one of {list(modes)}")
+        check(self.relative_action_scale_rad > 0, "relative_action_scale_rad", f"must be > 0, got {self.relative_action_scale_rad}")
         for name in ("ctrl_dt_s", "sim_dt_s", "rotation_threshold_rad", "position_threshold_m", "drop_height_m"):
             check(getattr(self, name) > 0, name, f"must be > 0, got {getattr(self, name)}")
         substeps = self.ctrl_dt_s / self.sim_dt_s
@@ -187,7 +200,8 @@ class HandManipulate(MjxTask):
 
     @property
     def observation_size(self) -> dict[str, tuple[int, ...]]:
-        return {"state": (72,), "privileged_state": (87,)}
+        targets = NUM_ACTUATORS if self.config.action_mode == "relative" else 0
+        return {"state": (72 + targets,), "privileged_state": (87 + targets,)}
 
     @property
     def reward_weights(self) -> dict[str, float]:
@@ -233,7 +247,12 @@ class HandManipulate(MjxTask):
     def step(self, state: State, action: jax.Array) -> State:
         check_action_shape(action, self.action_size, self.name)
         cfg = self.config
-        ctrl = self._ctrl_center + jnp.clip(action, -1.0, 1.0) * self._ctrl_half_range
+        action = jnp.clip(action, -1.0, 1.0)
+        if cfg.action_mode == "relative":
+            low, high = self._ctrl_center - self._ctrl_half_range, self._ctrl_center + self._ctrl_half_range
+            ctrl = jnp.clip(state.pipeline_state.ctrl + cfg.relative_action_scale_rad * action, low, high)
+        else:
+            ctrl = self._ctrl_center + action * self._ctrl_half_range
         data = self.simulate(state.pipeline_state, ctrl, cfg.n_substeps)
         goal_quat, goal_position = state.info["goal_quat"], state.info["goal_position"]
         measures = self._measures(data, goal_quat, goal_position)
@@ -339,6 +358,7 @@ class HandManipulate(MjxTask):
                 qmath.relative_rotation(quat, goal_quat),
                 goal_position - position,
             ]
+            + ([(data.ctrl - self._ctrl_center) / self._ctrl_half_range] if self.config.action_mode == "relative" else [])
         )
         fingertips = (data.site_xpos[self._fingertip_site_ids] - position).reshape(-1)
         return {

@@ -19,15 +19,15 @@ jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
 
 COLD_FILE_SECONDS = {
     "test_kinesthetic_experiment.py": 775, "test_marl.py": 758, "test_needle_experiment.py": 529, "test_pirl.py": 475,
-    "test_grasp_algos.py": 474, "test_brax_compat.py": 480, "test_gym.py": 406, "test_vision.py": 403,
-    "test_benchmark_suite.py": 350, "test_runs.py": 334, "test_hand_tasks.py": 286, "test_needle.py": 259, "test_eval.py": 223,
+    "test_grasp_algos.py": 474, "test_brax_compat.py": 480, "test_gym.py": 406, "test_vision.py": 20,
+    "test_benchmark_suite.py": 350, "test_runs.py": 334, "test_hand_tasks.py": 320, "test_needle.py": 259, "test_eval.py": 223,
     "test_space_grasp.py": 206, "test_notebooks.py": 206, "test_prosthetic_grasp.py": 158, "test_properties.py": 119,
     "test_wrappers.py": 95, "test_packaging.py": 83, "test_ppo.py": 75, "test_kinesthetic_task.py": 68,
     "test_multi_device.py": 58, "test_render.py": 57, "test_multi_critic.py": 56, "test_ppo_reference.py": 49,
     "test_reproduce.py": 40,
 }  # fmt: skip
 """Seconds of one worker per test file with an empty compilation cache, on a 2-core CI machine
-(compile profile of main 4ee29ee, docs/performance.md; the two files changed since by
+(compile profile of main 4ee29ee, docs/performance.md; the files changed since by
 estimate): the weights of the split between workers. A file not listed weighs 1 s per test."""
 
 

@@ -147,3 +147,31 @@ def test_a_goal_yaw_range_draws_rotate_z_goals_near_the_start():
     for bad in (0.0, 4.0):
         with pytest.raises(ConfigError, match="goal_yaw_range_rad"):
             tasks.default_config("hand_block", goal_yaw_range_rad=bad)
+
+
+def test_relative_actions_move_the_joint_targets_and_the_observation_carries_them():
+    task = tasks.make("hand_block", action_mode="relative", relative_action_scale_rad=0.1)
+    assert task.observation_size == {"state": (92,), "privileged_state": (107,)}
+    center, half_range = task.actuator_ctrl_range()
+    low, high = center - half_range, center + half_range
+    state = jax.jit(task.reset)(jax.random.PRNGKey(0))
+    step = jax.jit(task.step)
+    targets = np.asarray(state.pipeline_state.ctrl)
+    np.testing.assert_allclose(state.obs["state"][72:], (targets - center) / half_range, atol=1e-6)
+    action = np.linspace(-1.0, 1.0, task.action_size, dtype=np.float32) * 3.0  # beyond +-1: clipped
+    stepped = step(state, jnp.asarray(action))
+    expected = np.clip(targets + 0.1 * np.clip(action, -1.0, 1.0), low, high)
+    np.testing.assert_allclose(stepped.pipeline_state.ctrl, expected, atol=1e-6)
+    np.testing.assert_allclose(stepped.obs["state"][72:], (expected - center) / half_range, atol=1e-5)
+    np.testing.assert_allclose(stepped.obs["privileged_state"][:92], stepped.obs["state"], atol=0)
+    held = step(stepped, jnp.zeros(task.action_size))
+    np.testing.assert_array_equal(held.pipeline_state.ctrl, stepped.pipeline_state.ctrl)  # no action, no change
+
+
+def test_an_unknown_action_mode_or_a_non_positive_relative_scale_is_refused():
+    from mjx_dex.config import ConfigError
+
+    with pytest.raises(ConfigError, match="action_mode"):
+        tasks.make("hand_block", action_mode="delta")
+    with pytest.raises(ConfigError, match="relative_action_scale_rad"):
+        tasks.make("hand_block", action_mode="relative", relative_action_scale_rad=0.0)
