@@ -15,7 +15,7 @@ from typing import ClassVar
 
 from mjx_dex.agents.ppo import PPOConfig
 from mjx_dex.config import check
-from mjx_dex.experiments import report, runner
+from mjx_dex.experiments import configs, report, runner
 from mjx_dex.experiments.configs import Experiment, RunConfig
 from mjx_dex.tasks import default_config, list_tasks
 
@@ -72,6 +72,8 @@ class ComparisonExperiment:
     episode_length: int = 100
     metrics: tuple[str, ...] = ("eval/episode/return/ext", "eval/episode/return/hand", "eval/success")
     """Evaluation metrics drawn and tabulated."""
+    runs_only: tuple[str, ...] = ()
+    """``TASK/AGENT`` names of the runs to train, in ``runs()`` order; empty: every task x agent."""
 
     def __post_init__(self):
         for task in self.tasks:
@@ -79,15 +81,28 @@ class ComparisonExperiment:
         check(len(self.tasks) >= 1 and len(self.agents) >= 1, "agents", "needs at least one task and one agent")
         for agent in self.agents:
             check(agent in AGENT_VARIANTS, "agents", f"{agent!r} is not one of {list(AGENT_VARIANTS)}")
+        every = [f"{task}/{agent}" for task in self.tasks for agent in self.agents]
+        for name in self.runs_only:
+            check(name in every, "runs_only", f"{name!r} is not one of {every}")
+
+    def smoke(self) -> "ComparisonExperiment":
+        """The smoke size (``configs.smoke_sections``) training the fewest runs that exercise
+        every path: each agent on the first task, the first agent (the one with the most
+        heads by default, multi_critic) on the others."""
+        runs_only = (*(f"{self.tasks[0]}/{a}" for a in self.agents), *(f"{t}/{self.agents[0]}" for t in self.tasks[1:]))
+        return dataclasses.replace(configs.smoke_sections(self), runs_only=runs_only)
 
     def runs(self) -> list[Experiment]:
-        """One Experiment per (task, agent); ppo's task reward weights hand by b2 as well."""
+        """One Experiment per (task, agent) (those of ``runs_only`` where it is set); ppo's task
+        reward weights hand by b2 as well."""
         experiments = []
         for task_name in self.tasks:
             task = default_config(
                 task_name, variant=self.task_variant, hand_weight=self.coefficients[1], episode_length=self.episode_length
             )
             for agent in self.agents:
+                if self.runs_only and f"{task_name}/{agent}" not in self.runs_only:
+                    continue
                 experiments.append(
                     Experiment(
                         name=f"{self.name}/{task_name}/{agent}",

@@ -157,12 +157,16 @@ def kinesthetic():
 
 
 def smoke(config):
-    """The same experiment at a size that runs in seconds (tests, CI): every agent config
-    section shrinks by its own ``smoke()``, episodes last 10 steps, every iteration is
-    evaluated and checkpointed, comparisons train 2 seeds. An experiment config with its
-    own ``smoke()`` sizes itself."""
+    """The same experiment at a size that runs in seconds (tests, CI): ``config.smoke()``
+    where the experiment sizes itself, else ``smoke_sections(config)``."""
     if callable(getattr(config, "smoke", None)):
         return config.smoke()
+    return smoke_sections(config)
+
+
+def smoke_sections(config):
+    """Every agent config section shrunk by its own ``smoke()``, episodes of 10 steps, every
+    iteration evaluated and checkpointed, comparisons at 2 seeds."""
     sections = {f.name: getattr(config, f.name).smoke() for f in dataclasses.fields(config)
                 if callable(getattr(getattr(config, f.name), "smoke", None))}  # fmt: skip
     if hasattr(config, "task"):

@@ -36,7 +36,7 @@ from mjx_dex.agents.acting import final_episode_metrics
 from mjx_dex.agents.ppo import PPOConfig
 from mjx_dex.checkpoint import Checkpointer
 from mjx_dex.config import check
-from mjx_dex.experiments import report, runner
+from mjx_dex.experiments import configs, report, runner
 from mjx_dex.experiments.configs import Experiment, RunConfig
 from mjx_dex.tasks.kinesthetic_rotate import KINESTHETIC_SIZE, OBJECT_SETS, KinestheticRotateConfig
 from mjx_dex.wrappers import DivergenceGuard, EpisodeWrapper
@@ -78,6 +78,13 @@ class KinestheticExperiment:
         for name in self.eval_sets:
             check(name in OBJECT_SETS, "eval_sets", f"{name!r} is not one of {list(OBJECT_SETS)}")
         check(self.eval_rollouts >= 1, "eval_rollouts", f"must be >= 1, got {self.eval_rollouts}")
+
+    def smoke(self) -> "KinestheticExperiment":
+        """The smoke size (``configs.smoke_sections``) with the two modes that exercise every
+        path: ``proprio`` (the ratios' reference) and ``proprio_kin_pca`` (the kinesthetic
+        observation and the fitted PCA encoder); ``proprio_kin`` differs from ``proprio``
+        only in its observation's size."""
+        return dataclasses.replace(configs.smoke_sections(self), modes=("proprio", "proprio_kin_pca"))
 
     def runs(self) -> list[Experiment]:
         experiments = []

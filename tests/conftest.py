@@ -18,7 +18,7 @@ jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
 
 
 COLD_FILE_SECONDS = {
-    "test_kinesthetic_experiment.py": 775, "test_marl.py": 758, "test_needle_experiment.py": 529, "test_pirl.py": 475,
+    "test_kinesthetic_experiment.py": 415, "test_marl.py": 430, "test_needle_experiment.py": 529, "test_pirl.py": 475,
     "test_grasp_algos.py": 474, "test_brax_compat.py": 480, "test_gym.py": 406, "test_vision.py": 20,
     "test_benchmark_suite.py": 350, "test_runs.py": 334, "test_hand_tasks.py": 320, "test_needle.py": 259, "test_eval.py": 223,
     "test_space_grasp.py": 206, "test_notebooks.py": 206, "test_prosthetic_grasp.py": 158, "test_properties.py": 119,

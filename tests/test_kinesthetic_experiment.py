@@ -1,4 +1,4 @@
-"""The kinesthetic experiment (ahn2025kinesthetic) at smoke size: three observation modes, three object sets."""
+"""The kinesthetic experiment (ahn2025kinesthetic) at smoke size: the proprio and PCA modes, three object sets."""
 
 import csv
 import json
@@ -13,7 +13,13 @@ from mjx_dex.experiments import configs, runner
 from mjx_dex.experiments.run import main
 from mjx_dex.tasks.kinesthetic_rotate import OBJECT_SETS
 
-MODES = ("proprio", "proprio_kin", "proprio_kin_pca")
+SMOKE_MODES = ("proprio", "proprio_kin_pca")
+"""The smoke size's modes (KinestheticExperiment.smoke says why these two)."""
+
+
+def test_the_smoke_size_trains_the_reference_and_the_pca_mode_the_experiment_all_three():
+    assert configs.smoke(configs.kinesthetic()).modes == SMOKE_MODES
+    assert configs.kinesthetic().modes == ("proprio", "proprio_kin", "proprio_kin_pca")
 
 
 @pytest.fixture(scope="module")
@@ -23,7 +29,7 @@ def experiment_dir(smoke_experiment):
 
 def test_every_mode_is_evaluated_on_every_set_with_objects_in_turn(experiment_dir):
     config = configs.smoke(configs.kinesthetic())
-    for mode in MODES:
+    for mode in config.modes:
         with open(experiment_dir / mode / "generalisation.csv") as f:
             rows = list(csv.DictReader(f))
         for set_name in config.eval_sets:
@@ -56,16 +62,16 @@ def test_only_the_pca_mode_carries_a_fitted_encoder_and_parameters_are_finite(ex
 def test_report_has_the_table_ii_analogue_ratios_and_plots(experiment_dir):
     report = (experiment_dir / "report.md").read_text()
     assert "Table II analogue" in report and "Ratio of mean successes to `proprio`" in report
-    for mode in MODES:
+    for mode in SMOKE_MODES:
         assert report.count(f"| {mode} |") == 4
     assert "(x2.40)" in report  # the seed's unseen-CoM ratio for PCA, beside ours
     assert (experiment_dir / "successes.png").exists() and (experiment_dir / "training.png").exists()
 
 
 def test_resume_of_a_finished_experiment_trains_nothing_and_keeps_the_evaluation(experiment_dir):
-    before = {m: (experiment_dir / m / "generalisation.csv").stat().st_mtime_ns for m in MODES}
+    before = {m: (experiment_dir / m / "generalisation.csv").stat().st_mtime_ns for m in SMOKE_MODES}
     assert main(["kinesthetic", "--smoke", "--resume", str(experiment_dir), "--run.progress", "false"]) == 0
-    assert {m: (experiment_dir / m / "generalisation.csv").stat().st_mtime_ns for m in MODES} == before
+    assert {m: (experiment_dir / m / "generalisation.csv").stat().st_mtime_ns for m in SMOKE_MODES} == before
 
 
 def _copy_without_checkpoints(experiment_dir, destination):
@@ -75,15 +81,15 @@ def _copy_without_checkpoints(experiment_dir, destination):
 
 def test_modes_copied_without_checkpoints_resume_as_finished_and_only_the_missing_mode_trains(experiment_dir, tmp_path):
     merged = _copy_without_checkpoints(experiment_dir, tmp_path / "merged")
-    shutil.rmtree(merged / "proprio_kin")
-    kept = {m: (merged / m / "generalisation.csv").read_bytes() for m in ("proprio", "proprio_kin_pca")}
+    shutil.rmtree(merged / "proprio_kin_pca")
+    kept = {"proprio": (merged / "proprio" / "generalisation.csv").read_bytes()}
     assert main(["kinesthetic", "--smoke", "--resume", str(merged), "--run.progress", "false"]) == 0
     assert {m: (merged / m / "generalisation.csv").read_bytes() for m in kept} == kept
     assert not (merged / "proprio" / "checkpoints").exists()
-    # the retrained mode repeats the original run exactly, and the report has all three modes again
-    retrained = (merged / "proprio_kin" / "generalisation.csv").read_bytes()
-    assert retrained == (experiment_dir / "proprio_kin" / "generalisation.csv").read_bytes()
-    assert all((merged / "report.md").read_text().count(f"| {mode} |") == 4 for mode in MODES)
+    # the retrained mode repeats the original run exactly, and the report has both modes again
+    retrained = (merged / "proprio_kin_pca" / "generalisation.csv").read_bytes()
+    assert retrained == (experiment_dir / "proprio_kin_pca" / "generalisation.csv").read_bytes()
+    assert all((merged / "report.md").read_text().count(f"| {mode} |") == 4 for mode in SMOKE_MODES)
 
 
 def test_a_copied_mode_of_another_training_without_checkpoints_is_refused_by_name(experiment_dir, tmp_path, capsys):

@@ -1,4 +1,4 @@
-"""marl_vs_single at smoke size: three agents on both hand tasks, seeds vmapped."""
+"""marl_vs_single at smoke size: three agents on hand_block, the multi-critic one on hand_egg, seeds vmapped."""
 
 import csv
 import os
@@ -21,19 +21,25 @@ def last_train_row(run_dir):
         return list(csv.DictReader(f))[-1]
 
 
-@pytest.mark.parametrize("task", ["hand_block", "hand_egg"])
-def test_each_agent_logs_its_heads_dynamics_and_curiosity(comparison_dir, task):
+def test_the_smoke_size_trains_each_agent_on_one_task_and_one_agent_on_the_other():
+    names = [e.name.split("/", 1)[1] for e in configs.smoke(configs.marl_vs_single()).runs()]
+    assert names == ["hand_block/multi_critic", "hand_block/single_composite", "hand_block/ppo", "hand_egg/multi_critic"]
+    assert len(configs.marl_vs_single().runs()) == 6  # the experiment itself trains every task x agent
+
+
+def test_each_agent_logs_its_heads_dynamics_and_curiosity(comparison_dir):
     expected = {
         "multi_critic": ["loss/value_ext", "loss/value_hand", "loss/value_unc", "loss/dynamics_nll", "curiosity/r_unc_mean", "curiosity/r_unc_std"],
         "single_composite": ["loss/value_composite", "loss/dynamics_nll", "curiosity/r_unc_mean", "curiosity/r_unc_std"],
         "ppo": ["loss/value_composite"],
     }  # fmt: skip
-    for agent, names in expected.items():
+    for experiment in configs.smoke(configs.marl_vs_single()).runs():
+        task, agent = experiment.name.split("/")[1:]
         row = last_train_row(comparison_dir / task / agent)
         assert int(row["iteration"]) == 2
-        for name in names:
-            assert np.isfinite(float(row[name])), (agent, name)
-    assert "loss/dynamics_nll" not in last_train_row(comparison_dir / task / "ppo")
+        for name in expected[agent]:
+            assert np.isfinite(float(row[name])), (task, agent, name)
+    assert "loss/dynamics_nll" not in last_train_row(comparison_dir / "hand_block" / "ppo")
 
 
 def test_trained_parameters_are_finite(comparison_dir):
