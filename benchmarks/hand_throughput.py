@@ -14,6 +14,16 @@ Measures, after warm-up, with ``jax.block_until_ready`` and the median of repeat
    as env steps/s, and the wall time from building the trainer to the end of the
    first training iteration (compilation included).
 
+``--compare-assets DIR`` times, instead of 1. and 2., the bare ``mjx.step`` of the task's scene
+and of the same scene compiled from ``DIR/<task>.xml`` (e.g. an earlier revision's
+``tasks/assets``: same joints and actuators, other geoms or contact pairs), in turn
+(``round_robin_samples``, ``--repeats`` rounds; the ratio is the median of the rounds' ratios), from
+the same reset states:
+
+    git worktree add /tmp/before HEAD
+    python benchmarks/hand_throughput.py --task hand_block --num-envs 1024 --scan-steps 5 --ppo-envs "" \
+        --compare-assets /tmp/before/tasks/assets
+
 ``--task-set NAME=VALUE`` and ``--agent-set NAME=VALUE`` (repeatable) override fields of
 the task's and PPO's configs as the experiments' command line does, e.g. PPO on
 ``prosthetic_grasp``'s depth image and proprioception, as ``grasp_algos`` trains it:
@@ -26,6 +36,7 @@ import argparse
 import json
 import statistics
 import time
+from pathlib import Path
 
 import jax
 import mujoco
@@ -49,20 +60,45 @@ def time_call(fn, *args, repeats: int) -> float:
     return statistics.median(samples)
 
 
-def bare_physics_rate(task, num_envs: int, scan_steps: int, repeats: int) -> float:
-    state = jax.jit(jax.vmap(task.reset))(jax.random.split(jax.random.PRNGKey(0), num_envs))
-    data = state.pipeline_state
+def bare_physics_program(task, num_envs: int, scan_steps: int, mj_model: mujoco.MjModel | None = None):
+    """(fn, args, env steps per call) of a jitted ``lax.scan`` of ``scan_steps`` control steps, each
+    ``n_substeps`` of ``vmap(mjx.step)``, on the task's model or on ``mj_model`` (a variant with the
+    same joints and actuators, ``scene_variant``), from the task's reset states (their qpos, qvel,
+    ctrl, act and mocap poses in fresh ``mjx.make_data``)."""
+    mjx_model = task.mjx_model if mj_model is None else mjx.put_model(mj_model, impl="jax")
+    reset = jax.jit(jax.vmap(task.reset))(jax.random.split(jax.random.PRNGKey(0), num_envs)).pipeline_state
+    fresh = mjx.make_data(mjx_model)
+    data = jax.tree.map(lambda x: jax.numpy.broadcast_to(x, (num_envs, *x.shape)), fresh)
+    data = data.replace(qpos=reset.qpos, qvel=reset.qvel, ctrl=reset.ctrl, act=reset.act,
+                        mocap_pos=reset.mocap_pos, mocap_quat=reset.mocap_quat)  # fmt: skip
     n_substeps = task.config.n_substeps
 
     @jax.jit
     def run(data):
         def control_step(data, _):
-            data = jax.lax.fori_loop(0, n_substeps, lambda _, d: jax.vmap(mjx.step, in_axes=(None, 0))(task.mjx_model, d), data)
+            data = jax.lax.fori_loop(0, n_substeps, lambda _, d: jax.vmap(mjx.step, in_axes=(None, 0))(mjx_model, d), data)
             return data, None
 
         return jax.lax.scan(control_step, data, None, length=scan_steps)[0]
 
-    return num_envs * scan_steps / time_call(run, data, repeats=repeats)
+    return run, (data,), num_envs * scan_steps
+
+
+def bare_physics_rate(task, num_envs: int, scan_steps: int, repeats: int) -> float:
+    run, args, env_steps = bare_physics_program(task, num_envs, scan_steps)
+    return env_steps / time_call(run, *args, repeats=repeats)
+
+
+def scene_variant(task, assets_dir) -> mujoco.MjModel:
+    """The task's scene compiled from ``assets_dir/<task name>.xml`` with the task's timestep and
+    jacobian (which the tasks set from their configs)."""
+    mj_model = mujoco.MjModel.from_xml_path(str(Path(assets_dir) / f"{task.name}.xml"))
+    mj_model.opt.timestep = task.mj_model.opt.timestep
+    mj_model.opt.jacobian = task.mj_model.opt.jacobian
+    for size in ("nq", "nv", "nu", "nmocap"):
+        if getattr(mj_model, size) != getattr(task.mj_model, size):
+            raise ValueError(f"{assets_dir}/{task.name}.xml: {size} {getattr(mj_model, size)} is not the task's {getattr(task.mj_model, size)}")
+    return mj_model
 
 
 def random_action_rate(reset, step, action_size: int, num_envs: int, scan_steps: int, repeats: int) -> float:
@@ -93,9 +129,9 @@ def task_step_rate(task, num_envs: int, scan_steps: int, repeats: int) -> float:
     return random_action_rate(jax.vmap(task.reset), jax.vmap(task.step), task.action_size, num_envs, scan_steps, repeats)
 
 
-def round_robin_rates(programs: dict, rounds: int) -> dict[str, float]:
-    """Median env steps/s of each of ``programs`` (name -> (fn, args, env steps per call)), timed
-    in turn for ``rounds`` rounds after one warm-up call each, so that a shared machine's load
+def round_robin_samples(programs: dict, rounds: int) -> dict[str, list[float]]:
+    """Env steps/s of each of ``programs`` (name -> (fn, args, env steps per call)) in each of
+    ``rounds`` rounds, timed in turn after one warm-up call each, so that a shared machine's load
     drifts hit every program alike (used for docs/performance.md's CPU tables, issue 21)."""
     for fn, args, _ in programs.values():
         jax.block_until_ready(fn(*args))
@@ -105,14 +141,20 @@ def round_robin_rates(programs: dict, rounds: int) -> dict[str, float]:
             start = time.perf_counter()
             jax.block_until_ready(fn(*args))
             samples[name].append(env_steps / (time.perf_counter() - start))
-    return {name: statistics.median(rates) for name, rates in samples.items()}
+    return samples
 
 
-def model_summary(task) -> dict:
+def round_robin_rates(programs: dict, rounds: int) -> dict[str, float]:
+    """Median env steps/s of each of ``programs`` over ``round_robin_samples``."""
+    return {name: statistics.median(rates) for name, rates in round_robin_samples(programs, rounds).items()}
+
+
+def model_summary(task, mj_model: mujoco.MjModel | None = None) -> dict:
     """What a physics step's cost scales with: degrees of freedom, contact pairs, the contacts and
-    constraint rows MJX allocates, substeps per control step and the solver settings."""
-    mj_model = task.mj_model
-    data = mjx.make_data(task.mjx_model)
+    constraint rows MJX allocates, substeps per control step and the solver settings (of the
+    task's model or of ``mj_model``, a ``scene_variant``)."""
+    mj_model = task.mj_model if mj_model is None else mj_model
+    data = mjx.make_data(mjx.put_model(mj_model, impl="jax"))
     return {
         "nq": mj_model.nq, "nv": mj_model.nv, "ngeom": mj_model.ngeom, "npair": mj_model.npair,
         "ncon": int(data._impl.ncon), "nefc": int(data._impl.nefc), "n_substeps": task.config.n_substeps,
@@ -161,6 +203,8 @@ def main() -> None:
     parser.add_argument("--jacobian", default=None, choices=["sparse", "dense"], help="hand tasks: override the jacobian")
     parser.add_argument("--agents", default="ppo", help="comma-separated agent variants to train (ppo, single_composite, multi_critic)")
     parser.add_argument("--skip-env", action="store_true", help="skip the env-step measurements")
+    parser.add_argument("--compare-assets", default=None, metavar="DIR",
+                        help="instead of the env-step measurements, time bare mjx.step of this scene and of DIR/<task>.xml in turn")  # fmt: skip
     parser.add_argument("--task-set", action="append", default=[], metavar="NAME=VALUE", help="override a task config field")
     parser.add_argument("--agent-set", action="append", default=[], metavar="NAME=VALUE", help="override a PPOConfig field")
     parser.add_argument("--out", default=None, help="write the results as JSON here")
@@ -179,7 +223,22 @@ def main() -> None:
         "| measure | envs | env steps/s |",
         "| --- | --- | --- |",
     ]
-    if not args.skip_env:
+    if args.compare_assets:
+        variant = scene_variant(task, args.compare_assets)
+        programs = {"this": bare_physics_program(task, args.num_envs, args.scan_steps),
+                    "compare": bare_physics_program(task, args.num_envs, args.scan_steps, variant)}  # fmt: skip
+        samples = round_robin_samples(programs, args.repeats)
+        rates = {name: statistics.median(values) for name, values in samples.items()}
+        ratios = sorted(this / other for this, other in zip(samples["this"], samples["compare"]))  # round by round
+        results.update(compare_assets=args.compare_assets, num_envs_env_step=args.num_envs,
+                       bare_mjx_step_env_steps_per_second=rates["this"], model=model_summary(task),
+                       compare_bare_mjx_step_env_steps_per_second=rates["compare"], compare_model=model_summary(task, variant),
+                       ratio_median=statistics.median(ratios), ratio_range=[ratios[0], ratios[-1]], samples=samples)  # fmt: skip
+        print(json.dumps(results, indent=2), flush=True)
+        lines.append(f"| bare mjx.step ({task.config.n_substeps} substeps), {args.compare_assets} | {args.num_envs} | {rates['compare']:.0f} |")
+        lines.append(f"| bare mjx.step ({task.config.n_substeps} substeps), this scene | {args.num_envs} | {rates['this']:.0f} |")
+        lines.append(f"this / compare, round by round: median {statistics.median(ratios):.3f}, range {ratios[0]:.3f}-{ratios[-1]:.3f}")
+    elif not args.skip_env:
         bare = bare_physics_rate(task, args.num_envs, args.scan_steps, args.repeats)
         wrapped = wrapped_task_rate(task, args.num_envs, args.scan_steps, args.repeats)
         results.update(bare_mjx_step_env_steps_per_second=bare, wrapped_task_env_steps_per_second=wrapped)

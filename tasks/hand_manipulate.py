@@ -62,6 +62,8 @@ HAND_JOINTS = (
     "THJ4", "THJ3", "THJ2", "THJ1", "THJ0",
 )  # fmt: skip
 FINGERTIP_SITES = ("ffdistal_tip", "mfdistal_tip", "rfdistal_tip", "lfdistal_tip", "thdistal_tip")
+KNUCKLE_GEOMS = ("ffknuckle_collision", "mfknuckle_collision", "rfknuckle_collision", "lfknuckle_collision", "palm_collision_thumb_base")
+"""The knuckles' and the palm's thumb-base collision capsules: their object pairs are ``knuckle_contacts``."""
 NUM_ACTUATORS = 20
 
 # Actuated joint targets (rad) in actuator order WRJ1, WRJ0, FFJ3-1, MFJ3-1, RFJ3-1,
@@ -88,6 +90,11 @@ class HandManipulateConfig:
     """Control period (25 Hz)."""
     sim_dt_s: float = 0.01
     """Physics timestep; ctrl_dt_s must be a whole multiple of it."""
+    knuckle_contacts: bool = True
+    """Collide the object with the 4 knuckle capsules and the palm's thumb-base capsule
+    (``KNUCKLE_GEOMS``, assets/five_finger_hand.xml), as the paper's hand does. False drops those
+    5 pairs for throughput: on the 2-core CPU they cost about 20% of bare ``mjx.step`` env
+    steps/s at 1024 envs (docs/performance.md, "Contacts a grasp reaches")."""
     jacobian: Literal["sparse", "dense"] = "sparse"
     """MJX constraint jacobian. Sparse avoids a second batched LAPACK Cholesky per step,
     which deadlocks jaxlib 0.10.2 on CPU (see assets/hand_block.xml); dense may be faster on GPU."""
@@ -133,6 +140,7 @@ class HandManipulateConfig:
         modes = ("absolute", "relative")
         check(self.action_mode in modes, "action_mode", f"{self.action_mode!r} is not one of {list(modes)}")
         check(self.relative_action_scale_rad > 0, "relative_action_scale_rad", f"must be > 0, got {self.relative_action_scale_rad}")
+        check(isinstance(self.knuckle_contacts, bool), "knuckle_contacts", f"must be true or false, got {self.knuckle_contacts!r}")
         for name in ("ctrl_dt_s", "sim_dt_s", "rotation_threshold_rad", "position_threshold_m", "drop_height_m"):
             check(getattr(self, name) > 0, name, f"must be > 0, got {getattr(self, name)}")
         substeps = self.ctrl_dt_s / self.sim_dt_s
@@ -161,7 +169,11 @@ class HandManipulate(MjxTask):
         self.name = f"hand_{config.object}"
         xml = resources.files("mjx_dex.tasks") / "assets" / f"hand_{config.object}.xml"
         with resources.as_file(xml) as path:
-            mj_model = mujoco.MjModel.from_xml_path(str(path))
+            spec = mujoco.MjSpec.from_file(str(path))
+        if not config.knuckle_contacts:
+            for pair in [p for p in spec.pairs if {p.geomname1, p.geomname2} & set(KNUCKLE_GEOMS)]:
+                spec.delete(pair)
+        mj_model = spec.compile()
         mj_model.opt.timestep = config.sim_dt_s
         mj_model.opt.jacobian = {"sparse": mujoco.mjtJacobian.mjJAC_SPARSE, "dense": mujoco.mjtJacobian.mjJAC_DENSE}[
             config.jacobian

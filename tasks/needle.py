@@ -18,8 +18,10 @@ for arm 1 and ``needle_grasp_2`` on the tip half for arm 2, whose frames are the
 pose of the end-effector site ``psmK_ee``), and a 160 x 120 mm table with its top at
 z = 0 under the needle. Arm 1's RCM is at (-0.11, 0, 0.15) m, arm 2's at (0.11, 0, 0.15)
 m facing it. Only explicit contact pairs collide: each jaw against each needle capsule
-(condim 4, friction 1, torsional 2 mm) and each capsule against the table (condim 3,
-friction 0.5); 36 MJX contacts for the lift scene, 60 for the handover.
+(condim 4, friction 1, torsional 2 mm), each capsule against the table (condim 3,
+friction 0.5) and against each arm's shaft and wrist link, and in the handover each arm's
+shaft, wrist link and jaws against the other arm's (condim 1, frictionless); 48 MJX
+contacts for the lift scene, 93 for the handover.
 
 Timestep and substeps: ``sim_dt_s`` 0.004 s, 5 substeps per 0.02 s control step (50 Hz,
 ORBIT-Surgical's 1/200 s x 4 control period). Chosen in MuJoCo C with a scripted grasp
@@ -160,9 +162,9 @@ target straight up to ``expert_lift_height_m`` and holds, keeping the orientatio
 (chasing the hanging needle's grasp frame would swing it further). N(0, ``expert_noise``^2) is added
 before clipping.
 
-Not modelled: the instrument does not collide with the table or the other arm (no pairs),
-so the jaws may dip below the table top by up to about 2 mm when gripping a needle lying
-on it; the needle is rigid.
+Not modelled: the instrument does not collide with the table (no pairs), so the jaws may
+dip below the table top by up to about 2 mm when gripping a needle lying on it; the
+needle is rigid.
 """
 
 import dataclasses

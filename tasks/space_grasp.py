@@ -17,9 +17,9 @@ servo) with the end-effector site ``grasp_site`` between the finger pads (z: the
 approach direction, y: the fingers' closing axis), and a hammer-like 0.8 kg tool on a
 free joint, a capsule handle and a box head, with the site ``handle_site`` at the
 middle of the handle whose frame is the target pose of ``grasp_site``. 16 qpos, 15
-DoF (arm 7, fingers 2, tool 6), 8 actuators. Only 12 contact pairs collide: both
-finger pads with the handle and the head (friction 1), the palm and the links 5-7
-with the handle and the head (frictionless bumps), 24 MJX contacts in all. Physics at
+DoF (arm 7, fingers 2, tool 6), 8 actuators. Only 20 contact pairs collide: both
+finger pads with the handle and the head (friction 1), the palm and the links 1-7
+with the handle and the head (frictionless bumps), 36 MJX contacts in all. Physics at
 100 Hz (``sim_dt_s`` 0.01 s: 5 substeps of the 0.05 s control step; in MuJoCo C the
 scripted expert succeeded as often at 4 substeps, but at 2, the paper's, contacts
 are too soft: the pads closed to 5 mm of the handle's axis, its radius being 15 mm,

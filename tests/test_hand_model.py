@@ -68,19 +68,32 @@ PALM_COLLISION_GEOMS = (
     "palm_collision_central",
     "palm_collision_ulnar",
     "palm_collision_lfmetacarpal",
+    "palm_collision_thumb_base",
 )
+KNUCKLE_COLLISION_GEOMS = tuple(f"{finger}knuckle_collision" for finger in ("ff", "mf", "rf", "lf"))
+# Finger-finger pairs (frictionless), five_finger_hand.xml's <contact>; tests/test_contacts.py
+# drives each into contact.
+FINGER_PAIRS = (
+    ("ffproximal", "mfproximal"), ("ffmiddle", "mfdistal"), ("ffdistal", "mfmiddle"),
+    ("mfproximal", "rfproximal"), ("mfmiddle", "rfdistal"), ("mfdistal", "rfmiddle"),
+    ("rfproximal", "lfproximal"), ("rfmiddle", "lfdistal"), ("rfdistal", "lfmiddle"),
+    ("rfmiddle", "lfproximal"), ("rfdistal", "lfproximal"),
+    ("thdistal", "ffproximal"), ("thdistal", "ffmiddle"), ("thdistal", "ffdistal"), ("thmiddle", "ffdistal"),
+)  # fmt: skip
 FINGERTIP_SITES = ("ffdistal_tip", "mfdistal_tip", "rfdistal_tip", "lfdistal_tip", "thdistal_tip")
 
 OBJECT_MASS_KG = {"hand_block": 0.071, "hand_egg": 0.151}
 PHALANX_MASS_KG = {"proximal": 0.014, "middle": 0.012, "distal": 0.010}  # fingers (ROBOTS.md)
 
 # Contacts each MJX (impl="jax") collision function emits per geom pair, for the
-# pairs used here (mujoco/mjx/_src/collision_*.py: capsule_convex 2, capsule_ellipsoid 1).
+# pairs used here (mujoco/mjx/_src/collision_*.py: capsule_convex 2, capsule_ellipsoid 1,
+# capsule_capsule 1).
 MJX_CONTACTS_PER_PAIR = {
     (mujoco.mjtGeom.mjGEOM_CAPSULE, mujoco.mjtGeom.mjGEOM_BOX): 2,
     (mujoco.mjtGeom.mjGEOM_CAPSULE, mujoco.mjtGeom.mjGEOM_ELLIPSOID): 1,
+    (mujoco.mjtGeom.mjGEOM_CAPSULE, mujoco.mjtGeom.mjGEOM_CAPSULE): 1,
 }
-MAX_MJX_CONTACTS = 40
+MAX_MJX_CONTACTS = 63  # hand_block: 24 capsule-box object pairs x 2 + 15 finger pairs
 
 
 def load(scene: str) -> mujoco.MjModel:
@@ -184,7 +197,7 @@ def test_fingertip_and_palm_sites_exist(model):
 
 
 def test_collision_geoms_are_named(model):
-    for name in PHALANX_GEOMS:
+    for name in PHALANX_GEOMS + KNUCKLE_COLLISION_GEOMS:
         assert model.geom(name).type[0] == mujoco.mjtGeom.mjGEOM_CAPSULE
     palm = [geom_name(model, g) for g in range(model.ngeom) if (geom_name(model, g) or "").startswith("palm_collision_")]
     assert sorted(palm) == sorted(PALM_COLLISION_GEOMS)
@@ -314,16 +327,19 @@ def test_no_geom_collides_by_contype(model):
     assert np.all(model.geom_conaffinity == 0)
 
 
-def test_contact_pairs_are_object_against_hand_collision_geoms(model):
-    assert model.npair == len(PHALANX_GEOMS) + len(PALM_COLLISION_GEOMS) == 19
-    obj = model.geom("object").id
-    partners = []
+def test_contact_pairs_are_object_against_hand_collision_geoms_and_finger_pairs(model):
+    partners, finger_pairs = [], []
     for p in range(model.npair):
-        pair = {int(model.pair_geom1[p]), int(model.pair_geom2[p])}
-        assert obj in pair
-        (other,) = pair - {obj}
-        partners.append(geom_name(model, other))
-    assert sorted(partners) == sorted(PHALANX_GEOMS + PALM_COLLISION_GEOMS)
+        pair = (geom_name(model, model.pair_geom1[p]), geom_name(model, model.pair_geom2[p]))
+        if "object" in pair:
+            (other,) = set(pair) - {"object"}
+            partners.append(other)
+        else:
+            finger_pairs.append(frozenset(pair))
+            assert model.pair_dim[p] == 1  # frictionless
+    assert sorted(partners) == sorted(PHALANX_GEOMS + PALM_COLLISION_GEOMS + KNUCKLE_COLLISION_GEOMS)
+    assert set(finger_pairs) == {frozenset(pair) for pair in FINGER_PAIRS} and len(finger_pairs) == len(FINGER_PAIRS)
+    assert model.npair == 24 + 15
 
 
 def test_mjx_contact_budget(model):

@@ -78,16 +78,16 @@ def run(task, compiled):
 
 def test_the_model_has_the_documented_numbers(task):
     model = task.mj_model
-    assert (model.nq, model.nv, model.nu, model.npair, model.neq) == (15, 14, 7, 18, 1)
+    assert (model.nq, model.nv, model.nu, model.npair, model.neq) == (15, 14, 7, 30, 1)
     assert model.opt.timestep == task.config.sim_dt_s == 0.004 and task.config.n_substeps == 5
     assert np.isclose(task.config.ctrl_dt_s, 0.02)
     assert model.opt.solver == mujoco.mjtSolver.mjSOL_NEWTON and model.opt.iterations == 10
     assert np.all(model.geom_contype == 0) and np.all(model.geom_conaffinity == 0)  # explicit pairs only
-    assert getattr(mjx.make_data(task.mjx_model), "_impl").contact.dist.shape == (36,)
+    assert getattr(mjx.make_data(task.mjx_model), "_impl").contact.dist.shape == (48,)
     np.testing.assert_allclose(model.body_mass[model.body("needle").id], 0.003)
     np.testing.assert_allclose(model.jnt_range[:3], [[-1.588, 1.588], [-0.925, 0.925], [0.0, 0.24]])
     handover = tasks.make("needle_handover").mj_model
-    assert (handover.nq, handover.nu, handover.npair) == (23, 14, 30)
+    assert (handover.nq, handover.nu, handover.npair) == (23, 14, 63)
 
 
 def test_the_rcm_is_fixed_by_construction(task):

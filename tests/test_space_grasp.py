@@ -137,14 +137,14 @@ def run(task, perturbed_resets):
 
 def test_the_model_has_the_documented_numbers(task):
     model = task.mj_model
-    assert (model.nq, model.nv, model.nu, model.npair, model.neq) == (16, 15, 8, 12, 1)
+    assert (model.nq, model.nv, model.nu, model.npair, model.neq) == (16, 15, 8, 20, 1)
     np.testing.assert_array_equal(model.opt.gravity, 0.0)
     assert model.opt.timestep == task.config.sim_dt_s == 0.01 and task.config.n_substeps == 5
     assert model.opt.solver == mujoco.mjtSolver.mjSOL_NEWTON and model.opt.iterations == 5
     tool = model.body("tool").id
     np.testing.assert_allclose(model.body_mass[tool], 0.8)
     np.testing.assert_allclose(model.body_ipos[tool], 0.0, atol=1e-9)  # the centre of mass is the body origin
-    assert getattr(mjx.make_data(task.mjx_model), "_impl").contact.dist.shape == (24,)
+    assert getattr(mjx.make_data(task.mjx_model), "_impl").contact.dist.shape == (36,)
     np.testing.assert_allclose(model.jnt_range[:7], [[-2.8973, 2.8973], [-1.7628, 1.7628], [-2.8973, 2.8973], [-3.0718, -0.0698],
                                                       [-2.8973, 2.8973], [-0.0175, 3.7525], [-2.8973, 2.8973]])  # fmt: skip
 

@@ -20,10 +20,16 @@
     THJ3 > 0 lifts the thumb out of the palm plane, THJ4 > 0 swings that lift towards
     the fingers (opposition), THJ0 < 0 curls the thumb tip.
 
-  Collisions: every geom has contype=conaffinity=0. Contacts come only from the
-  <pair> elements of the scene (object against the 15 phalanges and the 4 palm
-  capsules named palm_collision_*). The palm is made of capsules because MJX has no
-  box-ellipsoid collision function.
+  Collisions: every geom has contype=conaffinity=0. Contacts come only from <pair>
+  elements: the scene's (object against the 15 phalanges, the 5 palm capsules named
+  palm_collision_* and the 4 knuckle capsules <f>knuckle_collision) and this file's 15
+  finger-finger pairs (below, frictionless). The palm is made of capsules because MJX has
+  no box-ellipsoid collision function. palm_collision_thumb_base runs along the palm's
+  radial edge past the thumb base (the thumb's own base, a 13 mm sphere about thbase's
+  origin on the Shadow hand, is thproximal's end cap here). The knuckle capsules (r 9 mm,
+  30 mm long across the MCP joints, turning with J3) close the gaps that the phalanges'
+  end caps leave between the finger bases: a cube edge pressed between two knuckles of a
+  fist stops on them instead of sinking between the fingers.
 
   Coupling: in each finger the distal joint J0 follows the middle joint J1 through a
   joint equality J0 = 1.14 J1 - 0.03611 J1^4 (ROBOTS.md's tendon gives J0 = 1.14 J1; the
@@ -49,10 +55,20 @@
       <default class="palm_collision">
         <geom type="capsule" size="0.02" mass="0" group="3" rgba="0.2 0.6 0.9 0.5"/>
       </default>
+      <!-- knuckle collision capsules across the MCP joints (the Shadow hand's 9 mm knuckle
+           housings): massless, hidden -->
+      <default class="knuckle_collision">
+        <geom type="capsule" size="0.009" fromto="-0.006 0 0 0.006 0 0" mass="0" group="3" rgba="0.2 0.6 0.9 0.5"/>
+      </default>
       <!-- phalanges: one capsule each, both visual and collision -->
       <default class="phalanx">
         <geom type="capsule" group="0"/>
       </default>
+    </default>
+    <!-- finger against finger: frictionless (condim 1, one constraint row per contact);
+         they only keep the phalanges from passing through each other -->
+    <default class="finger_finger">
+      <pair condim="1"/>
     </default>
   </default>
 
@@ -79,12 +95,17 @@
           <geom name="palm_collision_radial" class="palm_collision" fromto="0.023 0.0089 0 0.023 0.0089 0.075"/>
           <geom name="palm_collision_central" class="palm_collision" fromto="0 0.0089 0 0 0.0089 0.075"/>
           <geom name="palm_collision_ulnar" class="palm_collision" fromto="-0.023 0.0089 0 -0.023 0.0089 0.035"/>
+          <!-- the thumb base: r 11 mm along the palm's radial edge, from the heel past the thumb
+               base to the index knuckle, its top in the inner palm surface (the 20 mm capsules
+               leave the edge 3-8 mm under the palm box there) -->
+          <geom name="palm_collision_thumb_base" class="palm_collision" size="0.011" fromto="0.033 -0.0001 -0.004 0.033 -0.0001 0.08"/>
           <site name="palm_center" pos="0 -0.0111 0.04"/>
 
           <!-- first finger (index): knuckle at (33, 0, 95) mm -->
           <body name="ffknuckle" pos="0.033 0 0.095">
             <inertial pos="0 0 0" mass="0.008" diaginertia="1e-6 1e-6 1e-6"/>
             <joint name="FFJ3" axis="0 -1 0" range="-0.349 0.349"/>
+            <geom name="ffknuckle_collision" class="knuckle_collision"/>
             <body name="ffproximal">
               <joint name="FFJ2" axis="1 0 0" range="0 1.571"/>
               <geom name="ffproximal" class="phalanx" fromto="0 0 0 0 0 0.045" size="0.01" mass="0.014"/>
@@ -104,6 +125,7 @@
           <body name="mfknuckle" pos="0.011 0 0.099">
             <inertial pos="0 0 0" mass="0.008" diaginertia="1e-6 1e-6 1e-6"/>
             <joint name="MFJ3" axis="0 -1 0" range="-0.349 0.349"/>
+            <geom name="mfknuckle_collision" class="knuckle_collision"/>
             <body name="mfproximal">
               <joint name="MFJ2" axis="1 0 0" range="0 1.571"/>
               <geom name="mfproximal" class="phalanx" fromto="0 0 0 0 0 0.045" size="0.01" mass="0.014"/>
@@ -123,6 +145,7 @@
           <body name="rfknuckle" pos="-0.011 0 0.095">
             <inertial pos="0 0 0" mass="0.008" diaginertia="1e-6 1e-6 1e-6"/>
             <joint name="RFJ3" axis="0 1 0" range="-0.349 0.349"/>
+            <geom name="rfknuckle_collision" class="knuckle_collision"/>
             <body name="rfproximal">
               <joint name="RFJ2" axis="1 0 0" range="0 1.571"/>
               <geom name="rfproximal" class="phalanx" fromto="0 0 0 0 0 0.045" size="0.01" mass="0.014"/>
@@ -148,6 +171,7 @@
             <body name="lfknuckle" pos="-0.017 0 0.044">
               <inertial pos="0 0 0" mass="0.008" diaginertia="1e-6 1e-6 1e-6"/>
               <joint name="LFJ3" axis="0 1 0" range="-0.349 0.349"/>
+              <geom name="lfknuckle_collision" class="knuckle_collision"/>
               <body name="lfproximal">
                 <joint name="LFJ2" axis="1 0 0" range="0 1.571"/>
                 <geom name="lfproximal" class="phalanx" fromto="0 0 0 0 0 0.045" size="0.01" mass="0.014"/>
@@ -192,6 +216,29 @@
       </body>
     </body>
   </worldbody>
+
+  <!-- finger against finger (class finger_finger), the segment pairs that random held joint
+       targets drove deepest into each other (MuJoCo C, 200 s): next to the proximal-proximal
+       pair, which stops converging knuckles, the crossed middle-distal pairs of curled fingers;
+       the little finger, which LFJ4 cups under the ring finger, also against the ring
+       finger's proximal pair; the thumb against the index finger -->
+  <contact>
+    <pair name="ffproximal_mfproximal" class="finger_finger" geom1="ffproximal" geom2="mfproximal"/>
+    <pair name="ffmiddle_mfdistal" class="finger_finger" geom1="ffmiddle" geom2="mfdistal"/>
+    <pair name="ffdistal_mfmiddle" class="finger_finger" geom1="ffdistal" geom2="mfmiddle"/>
+    <pair name="mfproximal_rfproximal" class="finger_finger" geom1="mfproximal" geom2="rfproximal"/>
+    <pair name="mfmiddle_rfdistal" class="finger_finger" geom1="mfmiddle" geom2="rfdistal"/>
+    <pair name="mfdistal_rfmiddle" class="finger_finger" geom1="mfdistal" geom2="rfmiddle"/>
+    <pair name="rfproximal_lfproximal" class="finger_finger" geom1="rfproximal" geom2="lfproximal"/>
+    <pair name="rfmiddle_lfdistal" class="finger_finger" geom1="rfmiddle" geom2="lfdistal"/>
+    <pair name="rfdistal_lfmiddle" class="finger_finger" geom1="rfdistal" geom2="lfmiddle"/>
+    <pair name="rfmiddle_lfproximal" class="finger_finger" geom1="rfmiddle" geom2="lfproximal"/>
+    <pair name="rfdistal_lfproximal" class="finger_finger" geom1="rfdistal" geom2="lfproximal"/>
+    <pair name="thdistal_ffproximal" class="finger_finger" geom1="thdistal" geom2="ffproximal"/>
+    <pair name="thdistal_ffmiddle" class="finger_finger" geom1="thdistal" geom2="ffmiddle"/>
+    <pair name="thdistal_ffdistal" class="finger_finger" geom1="thdistal" geom2="ffdistal"/>
+    <pair name="thmiddle_ffdistal" class="finger_finger" geom1="thmiddle" geom2="ffdistal"/>
+  </contact>
 
   <!-- distal joints follow the middle joints: J0 = 1.14 J1 - 0.03611 J1^4 (rad) -->
   <equality>

@@ -15,8 +15,10 @@
     LAPACK Cholesky call (Newton's). With jaxlib 0.10.2 on CPU, two batched Cholesky
     calls in flight at once (implicitfast or dense eulerdamp, >= ~23 envs) deadlock
     XLA's thread pool. On jax >= 0.11 GPUs a task may set opt.jacobian = dense.
-  Contacts: only the explicit <pair>s below (object against 15 phalanges and 4 palm
-  capsules); every geom has contype = conaffinity = 0. There is no floor.
+  Contacts: only explicit <pair>s; every geom has contype = conaffinity = 0. Here the
+  object against the 15 phalanges, the 5 palm capsules and the 4 knuckle capsules (24
+  pairs, condim 3), in five_finger_hand.xml 15 finger-finger pairs (condim 1): 39 pairs,
+  MJX contacts 24 x 2 + 15 = 63. None touches in the "cup" keyframe or at qpos0. There is no floor.
 -->
 <mujoco model="hand_block">
   <compiler angle="radian" autolimits="true"/>
@@ -71,6 +73,11 @@
     <pair class="object_contact" geom1="object" geom2="palm_collision_central"/>
     <pair class="object_contact" geom1="object" geom2="palm_collision_ulnar"/>
     <pair class="object_contact" geom1="object" geom2="palm_collision_lfmetacarpal"/>
+    <pair class="object_contact" geom1="object" geom2="palm_collision_thumb_base"/>
+    <pair class="object_contact" geom1="object" geom2="ffknuckle_collision"/>
+    <pair class="object_contact" geom1="object" geom2="mfknuckle_collision"/>
+    <pair class="object_contact" geom1="object" geom2="rfknuckle_collision"/>
+    <pair class="object_contact" geom1="object" geom2="lfknuckle_collision"/>
   </contact>
 
   <!-- "cup": neutral grasp posture with the object at rest in the hand (settled 4 s);

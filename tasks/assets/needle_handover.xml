@@ -22,8 +22,12 @@
   inactive (distance > 0), it fell freely for a substep (39 mm/s) and sank 0.1-0.25 mm, every 6
   to 7 control steps; whether a dip crossed the rest test's 0.2 mm depended on float32 rounding,
   so on the instruction set (it failed on an AVX-512 CPU). Overdamped and softer at first touch,
-  it settles without overshoot under --xla_cpu_max_isa AVX2, AVX and SSE4_2). MJX contacts: 2 per
-  capsule-box pair, 60 in all.
+  it settles without overshoot under --xla_cpu_max_isa AVX2, AVX and SSE4_2); each capsule against each
+  arm's shaft_collision and wrist_pitch_link, and each of arm 1's shaft_collision, wrist_pitch_link and
+  jaws_collision against each of arm 2's (class bump: condim 1, frictionless, MuJoCo's default solref
+  and solimp), so that neither the needle nor the other instrument can pass through an instrument.
+  63 pairs; MJX contacts: 2 per capsule-box pair, 1 per capsule-capsule pair, 93 in all. None touches
+  with the arms at home over the resting needle.
 -->
 <mujoco model="needle_handover">
   <compiler angle="radian" autolimits="true"/>
@@ -45,6 +49,9 @@
     </default>
     <default class="rest">
       <pair condim="3" friction="0.5 0.5 0.005 0.0001 0.0001" solref="0.008 4" solimp="0.9 0.999 0.0002"/>
+    </default>
+    <default class="bump">
+      <pair condim="1"/>
     </default>
   </default>
 
@@ -105,5 +112,40 @@
     <pair class="grip" geom1="psm2_jaw_right" geom2="needle_3"/>
     <pair class="grip" geom1="psm2_jaw_right" geom2="needle_4"/>
     <pair class="grip" geom1="psm2_jaw_right" geom2="needle_5"/>
+    <!-- the needle against the instruments' shafts and wrists -->
+    <pair class="bump" geom1="psm1_shaft_collision" geom2="needle_0"/>
+    <pair class="bump" geom1="psm1_shaft_collision" geom2="needle_1"/>
+    <pair class="bump" geom1="psm1_shaft_collision" geom2="needle_2"/>
+    <pair class="bump" geom1="psm1_shaft_collision" geom2="needle_3"/>
+    <pair class="bump" geom1="psm1_shaft_collision" geom2="needle_4"/>
+    <pair class="bump" geom1="psm1_shaft_collision" geom2="needle_5"/>
+    <pair class="bump" geom1="psm1_wrist_pitch_link" geom2="needle_0"/>
+    <pair class="bump" geom1="psm1_wrist_pitch_link" geom2="needle_1"/>
+    <pair class="bump" geom1="psm1_wrist_pitch_link" geom2="needle_2"/>
+    <pair class="bump" geom1="psm1_wrist_pitch_link" geom2="needle_3"/>
+    <pair class="bump" geom1="psm1_wrist_pitch_link" geom2="needle_4"/>
+    <pair class="bump" geom1="psm1_wrist_pitch_link" geom2="needle_5"/>
+    <pair class="bump" geom1="psm2_shaft_collision" geom2="needle_0"/>
+    <pair class="bump" geom1="psm2_shaft_collision" geom2="needle_1"/>
+    <pair class="bump" geom1="psm2_shaft_collision" geom2="needle_2"/>
+    <pair class="bump" geom1="psm2_shaft_collision" geom2="needle_3"/>
+    <pair class="bump" geom1="psm2_shaft_collision" geom2="needle_4"/>
+    <pair class="bump" geom1="psm2_shaft_collision" geom2="needle_5"/>
+    <pair class="bump" geom1="psm2_wrist_pitch_link" geom2="needle_0"/>
+    <pair class="bump" geom1="psm2_wrist_pitch_link" geom2="needle_1"/>
+    <pair class="bump" geom1="psm2_wrist_pitch_link" geom2="needle_2"/>
+    <pair class="bump" geom1="psm2_wrist_pitch_link" geom2="needle_3"/>
+    <pair class="bump" geom1="psm2_wrist_pitch_link" geom2="needle_4"/>
+    <pair class="bump" geom1="psm2_wrist_pitch_link" geom2="needle_5"/>
+    <!-- instrument against instrument -->
+    <pair class="bump" geom1="psm1_shaft_collision" geom2="psm2_shaft_collision"/>
+    <pair class="bump" geom1="psm1_shaft_collision" geom2="psm2_wrist_pitch_link"/>
+    <pair class="bump" geom1="psm1_shaft_collision" geom2="psm2_jaws_collision"/>
+    <pair class="bump" geom1="psm1_wrist_pitch_link" geom2="psm2_shaft_collision"/>
+    <pair class="bump" geom1="psm1_wrist_pitch_link" geom2="psm2_wrist_pitch_link"/>
+    <pair class="bump" geom1="psm1_wrist_pitch_link" geom2="psm2_jaws_collision"/>
+    <pair class="bump" geom1="psm1_jaws_collision" geom2="psm2_shaft_collision"/>
+    <pair class="bump" geom1="psm1_jaws_collision" geom2="psm2_wrist_pitch_link"/>
+    <pair class="bump" geom1="psm1_jaws_collision" geom2="psm2_jaws_collision"/>
   </contact>
 </mujoco>

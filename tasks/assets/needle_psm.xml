@@ -43,8 +43,12 @@
   8 mm from the pivot (each jaw stops at about 0.1 rad) it squeezes with about
   0.05 x 0.2 / 0.008 = 1.2 N.
 
-  Collisions: every geom has contype = conaffinity = 0; only the scene's <pair>s collide
-  (jaw_left, jaw_right against the needle). Visual geoms are group 2.
+  Collisions: every geom has contype = conaffinity = 0; only the scene's <pair>s collide:
+  jaw_left, jaw_right against the needle; shaft_collision (a massless capsule of the
+  shaft's radius over the shaft and the roll link at its end) and wrist_pitch_link against
+  the needle; in the handover shaft_collision, wrist_pitch_link and jaws_collision (a
+  massless capsule around both jaws while nearly closed, to their tips) against the other
+  arm's. Visual geoms are group 2, collision-only ones group 3.
 -->
 <mujoco model="psm">
   <compiler angle="radian" autolimits="true"/>
@@ -57,6 +61,10 @@
       <default class="jaw">
         <geom type="box" group="1" rgba="0.3 0.3 0.32 1" mass="0.001"/>
         <joint axis="0 1 0" range="-0.1 0.5236" armature="1e-5" damping="0.0014"/>
+      </default>
+      <!-- collision-only capsules: massless, hidden (group 3) -->
+      <default class="instrument_collision">
+        <geom type="capsule" mass="0" group="3" rgba="0.2 0.6 0.9 0.5"/>
       </default>
     </default>
   </default>
@@ -74,6 +82,8 @@
           <body name="shaft" gravcomp="1">
             <joint name="insertion" type="slide" axis="0 0 -1" range="0 0.24" armature="0.25" damping="24"/>
             <geom name="shaft" type="cylinder" fromto="0 0 0.002 0 0 0.3" size="0.004" mass="0.05"/>
+            <!-- the shaft and the roll link at its end (MJX collides capsules with capsules cheaply) -->
+            <geom name="shaft_collision" class="instrument_collision" fromto="0 0 0.002 0 0 0.296" size="0.004"/>
             <body name="roll_link" gravcomp="1">
               <joint name="instrument_roll" axis="0 0 1" range="-4.538 4.538" armature="1e-4" damping="0.008"/>
               <geom name="roll_link" type="cylinder" fromto="0 0 -0.002 0 0 0.002" size="0.0042" rgba="0.3 0.3 0.32 1" mass="0.002"/>
@@ -83,6 +93,8 @@
                 <body name="wrist_yaw_link" pos="0 0 -0.0091" gravcomp="1">
                   <joint name="wrist_yaw" axis="0 1 0" range="-1.396 1.396" armature="5e-5" damping="0.004"/>
                   <geom name="wrist_yaw_link" type="sphere" size="0.002" mass="0.001"/>
+                  <!-- both jaws while nearly closed, from the yaw axis to their tips (10.2 mm) -->
+                  <geom name="jaws_collision" class="instrument_collision" fromto="0 0 0 0 0 -0.0081" size="0.0021"/>
                   <site name="ee" pos="0 0 -0.007" xyaxes="0 0 1 1 0 0"/>
                   <body name="jaw_left" gravcomp="1">
                     <joint name="jaw_left" class="jaw"/>

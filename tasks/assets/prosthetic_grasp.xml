@@ -85,6 +85,11 @@
   nv 44 -> 20, 2.9x), a structural change left for later (docs/performance.md).
   Friction: hand-object 1.0 (rubber-covered digits), object-table and hand-table 0.8;
   condim 3.
+  The proximal links need no table pairs: a proximal link's lowest point is its PIP end
+  (its knuckle end is 19 mm above the table at the lowest wrist), where the distal link's
+  capsule, of the same radius, begins, so the distal-table pairs hold both (MuJoCo C, the
+  closed digits pressed into the table and random motions: a proximal link was never
+  deeper than its distal link; tests/test_contacts.py).
 -->
 <mujoco model="prosthetic_grasp">
   <compiler angle="radian" autolimits="true"/>

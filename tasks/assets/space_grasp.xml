@@ -22,12 +22,13 @@
     critical damping is joint damping), cone pyramidal, Newton, iterations 5,
     ls_iterations 8, jacobian sparse (one LAPACK Cholesky per step: jaxlib 0.10.2 on
     CPU deadlocks with two in flight, see hand_block.xml), as the other scenes.
-  Contacts: every geom has contype = conaffinity = 0; only the 12 <pair>s below
+  Contacts: every geom has contype = conaffinity = 0; only the 20 <pair>s below
   collide: the two finger pads against the handle and the head (condim 3, friction 1,
-  the grip), the palm and the links 5, 6, 7 against the handle and the head (condim 1,
-  frictionless: bumps that can knock the tool away). MJX allocates contacts per pair
-  (capsule-box 2, box-box 4, capsule-capsule 1): 4 + 8 + 1 + 2 + 3 x (1 + 2) = 24
-  contacts, 60 constraint rows when all are active.
+  the grip), the palm and the links 1-7 against the handle and the head (condim 1,
+  frictionless: bumps that can knock the tool away; links 1-4, the shoulder and the
+  elbow, for a tool that drifts or is knocked towards them). MJX allocates contacts per
+  pair (capsule-box 2, box-box 4, capsule-capsule 1): 4 + 8 + 1 + 2 + 7 x (1 + 2) = 36
+  contacts, 72 constraint rows when all are active. None touches at the nominal pose.
 -->
 <mujoco model="space_grasp">
   <compiler angle="radian" autolimits="true"/>
@@ -71,5 +72,13 @@
     <pair class="bump" geom1="head" geom2="link6"/>
     <pair class="bump" geom1="handle" geom2="link5"/>
     <pair class="bump" geom1="head" geom2="link5"/>
+    <pair class="bump" geom1="handle" geom2="link4"/>
+    <pair class="bump" geom1="head" geom2="link4"/>
+    <pair class="bump" geom1="handle" geom2="link3"/>
+    <pair class="bump" geom1="head" geom2="link3"/>
+    <pair class="bump" geom1="handle" geom2="link2"/>
+    <pair class="bump" geom1="head" geom2="link2"/>
+    <pair class="bump" geom1="handle" geom2="link1"/>
+    <pair class="bump" geom1="head" geom2="link1"/>
   </contact>
 </mujoco>

@@ -50,7 +50,7 @@
 
   Collisions: every geom has contype = conaffinity = 0; contacts come only from the
   scene's <pair>s. Collision geoms (names used by the scene): pad_left, pad_right
-  (boxes), palm (capsule), link5, link6, link7 (capsules). All geoms are group 1.
+  (boxes), palm (capsule), link1 .. link7 (capsules). All geoms are group 1.
 -->
 <mujocoinclude>
   <default>
