@@ -19,7 +19,8 @@ free joint, a capsule handle and a box head, with the site ``handle_site`` at th
 middle of the handle whose frame is the target pose of ``grasp_site``. 16 qpos, 15
 DoF (arm 7, fingers 2, tool 6), 8 actuators. Only 20 contact pairs collide: both
 finger pads with the handle and the head (friction 1), the palm and the links 1-7
-with the handle and the head (frictionless bumps), 36 MJX contacts in all. Physics at
+with the handle and the head (frictionless bumps; links 1-4 unless
+``inner_link_contacts`` is False), 36 MJX contacts in all. Physics at
 100 Hz (``sim_dt_s`` 0.01 s: 5 substeps of the 0.05 s control step; in MuJoCo C the
 scripted expert succeeded as often at 4 substeps, but at 2, the paper's, contacts
 are too soft: the pads closed to 5 mm of the handle's axis, its radius being 15 mm,
@@ -156,6 +157,8 @@ ARM_JOINTS = tuple(f"joint{i}" for i in range(1, 8))
 FINGER_JOINTS = ("finger_left", "finger_right")
 HOME_QPOS_RAD = (0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785)
 """The arm's reset posture, the Franka Panda's "ready" posture (rad)."""
+INNER_LINKS = ("link1", "link2", "link3", "link4")
+"""The arm links from the base to the elbow: their tool pairs are ``inner_link_contacts``."""
 FINGER_OPEN_M = 0.04
 """Finger travel: a finger's servo target is FINGER_OPEN_M (1 - closure)."""
 WORKSPACE_CENTRE_M = (0.0, 0.0, 0.333)
@@ -216,6 +219,11 @@ class SpaceGraspConfig:
     """Control period, s (20 Hz, li2025pirl Table 6)."""
     sim_dt_s: float = 0.01
     """Physics timestep, s; ctrl_dt_s must be a whole multiple of it (5 substeps)."""
+    inner_link_contacts: bool = True
+    """Collide the tool's handle and head with the links 1-4 (``INNER_LINKS``: 8 frictionless pairs,
+    assets/space_grasp.xml), as the paper's collisions do; the palm and links 5-7 always collide.
+    False drops those pairs for throughput: on the 2-core CPU they cost about 17% of bare
+    ``mjx.step`` env steps/s at 1024 envs (docs/performance.md, "Contacts a grasp reaches")."""
     episode_length: int = 150
     """Task steps (decisions) per episode before time-out (7.5 s at action_repeat 1; applied by the episode wrapper)."""
     action_repeat: int = 1
@@ -269,6 +277,7 @@ class SpaceGraspConfig:
     """Domain randomisation, action EMA and observation history (``mjx_dex.domain``)."""
 
     def __post_init__(self):
+        check(isinstance(self.inner_link_contacts, bool), "inner_link_contacts", f"must be true or false, got {self.inner_link_contacts!r}")
         for name in ("ctrl_dt_s", "sim_dt_s", "workspace_radius_m", "position_step_m", "rotation_step_rad", "ik_damping",
                      "ik_position_clip_m", "ik_rotation_clip_rad", "pregrasp_offset_m", "align_distance_m",
                      "grasp_distance_m", "align_angle_rad", "knock_speed_m_s"):  # fmt: skip
@@ -319,7 +328,11 @@ class SpaceGrasp(MjxTask):
         self.config = config
         xml = resources.files("mjx_dex.tasks") / "assets" / "space_grasp.xml"
         with resources.as_file(xml) as path:
-            mj_model = mujoco.MjModel.from_xml_path(str(path))
+            spec = mujoco.MjSpec.from_file(str(path))
+        if not config.inner_link_contacts:
+            for pair in [p for p in spec.pairs if {p.geomname1, p.geomname2} & set(INNER_LINKS)]:
+                spec.delete(pair)
+        mj_model = spec.compile()
         mj_model.opt.timestep = config.sim_dt_s
         self._load_model(mj_model)
         obj = mujoco.mjtObj

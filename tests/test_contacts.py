@@ -351,6 +351,16 @@ def test_the_tool_touches_the_arms_links_1_to_4(link, part):
     assert_active(model, data, part, link)
 
 
+def test_inner_link_contacts_false_drops_exactly_the_tool_pairs_of_links_1_to_4():
+    on = pair_names(tasks.make("space_grasp").mj_model)
+    off = pair_names(tasks.make("space_grasp", inner_link_contacts=False).mj_model)
+    assert off < on
+    assert on - off == {frozenset(pair) for pair in SPACE_PAIRS}
+    assert SPACE_LINKS == space_grasp.INNER_LINKS
+    with pytest.raises(ConfigError, match="inner_link_contacts"):
+        tasks.default_config("space_grasp", inner_link_contacts=1)
+
+
 # -- prosthetic_grasp: no pair added ----------------------------------------------------
 
 
