@@ -93,8 +93,9 @@ class HandManipulateConfig:
     knuckle_contacts: bool = True
     """Collide the object with the 4 knuckle capsules and the palm's thumb-base capsule
     (``KNUCKLE_GEOMS``, assets/five_finger_hand.xml), as the paper's hand does. False drops those
-    5 pairs for throughput: on the 2-core CPU they cost about 20% of bare ``mjx.step`` env
-    steps/s at 1024 envs (docs/performance.md, "Contacts a grasp reaches")."""
+    5 pairs for throughput: on the 2-core CPU they cost about 8% (``hand_block``) and 18%
+    (``hand_egg``) of bare ``mjx.step`` env steps/s at 1024 envs (docs/performance.md,
+    "Contacts a grasp reaches")."""
     jacobian: Literal["sparse", "dense"] = "sparse"
     """MJX constraint jacobian. Sparse avoids a second batched LAPACK Cholesky per step,
     which deadlocks jaxlib 0.10.2 on CPU (see assets/hand_block.xml); dense may be faster on GPU."""

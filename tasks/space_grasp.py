@@ -222,7 +222,7 @@ class SpaceGraspConfig:
     inner_link_contacts: bool = True
     """Collide the tool's handle and head with the links 1-4 (``INNER_LINKS``: 8 frictionless pairs,
     assets/space_grasp.xml), as the paper's collisions do; the palm and links 5-7 always collide.
-    False drops those pairs for throughput: on the 2-core CPU they cost about 17% of bare
+    False drops those pairs for throughput: on the 2-core CPU they cost about 16% of bare
     ``mjx.step`` env steps/s at 1024 envs (docs/performance.md, "Contacts a grasp reaches")."""
     episode_length: int = 150
     """Task steps (decisions) per episode before time-out (7.5 s at action_repeat 1; applied by the episode wrapper)."""
