@@ -24,7 +24,7 @@ COLD_FILE_SECONDS = {
     "test_space_grasp.py": 206, "test_notebooks.py": 206, "test_prosthetic_grasp.py": 158, "test_properties.py": 119,
     "test_wrappers.py": 95, "test_packaging.py": 83, "test_ppo.py": 75, "test_kinesthetic_task.py": 68,
     "test_multi_device.py": 58, "test_render.py": 57, "test_multi_critic.py": 56, "test_ppo_reference.py": 49,
-    "test_reproduce.py": 40,
+    "test_reproduce.py": 40, "test_contacts.py": 12,
 }  # fmt: skip
 """Seconds of one worker per test file with an empty compilation cache, on a 2-core CI machine
 (compile profile of main 4ee29ee, docs/performance.md; the files changed since by
