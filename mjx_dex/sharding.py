@@ -51,7 +51,12 @@ def state_shardings(abstract_state, per_env, mesh: Mesh, env_axis: int):
 
 class DataParallel:
     """Jitted ``init``, ``iteration`` and ``evaluate`` of an agent, vmapped over seeds and
-    data-parallel over ``mesh`` (the state's env axis is axis 1, after the seed axis)."""
+    data-parallel over ``mesh`` (the state's env axis is axis 1, after the seed axis).
+
+    ``init`` maps over the seeds one at a time (``lax.map``) instead of vmapping: the
+    networks' orthogonal initialisation is a QR decomposition, and its batched LAPACK call
+    (one per layer, over the seed axis) never returned on jaxlib 0.10.2's CPU for the
+    quickstart's policy (72 inputs, 128 x 128, 3 seeds); the values are the same."""
 
     def __init__(self, agent, mesh: Mesh):
         check_divisible(agent.config.num_envs, mesh, "agent.num_envs")
@@ -64,7 +69,7 @@ class DataParallel:
             state, metrics = jax.vmap(agent.iteration)(state)
             return constrain(state), metrics
 
-        self.init = jax.jit(lambda keys: constrain(jax.vmap(agent.init)(keys)))
+        self.init = jax.jit(lambda keys: constrain(jax.lax.map(agent.init, keys)))
         self.iteration = jax.jit(iteration)
         self.evaluate = jax.jit(jax.vmap(agent.evaluate))
         self._agent = agent
