@@ -31,6 +31,11 @@ EPISODE_LENGTH = 10
 REFERENCE = json.load(open(PATH))
 ADDED_SINCE_RECORDED = {"metrics": {"train/skipped_updates": 0.0, "train/nonfinite_curiosity": 0.0}}
 """Metrics added after the reference was recorded, with the value they must have in it."""
+ZERO_BY_CONSTRUCTION = {"curiosity/r_unc_mean": 1e-6}
+"""Absolute tolerances of metrics that are zero up to float rounding: the mean of r_unc after its
+standardisation (std 0.13-0.28 in the reference) is rounding noise of a few 1e-7, which differs
+by CPU instruction set (1.6e-7 recorded, -2.5e-7 on an AVX-512 CPU, where every other number
+agrees); 1e-6 is 1e-5 of the stream's scale."""
 
 
 def _leaves(tree) -> dict:
@@ -61,7 +66,7 @@ def test_ppo_reproduces_the_recorded_run(name):
             np.testing.assert_array_equal(np.asarray(actual[section][key]), value, err_msg=f"{section} {key}")
         for key, values in expected[section].items():
             np.testing.assert_allclose(np.asarray(actual[section][key]), np.asarray(values, np.float32), rtol=1e-5,
-                                       atol=1e-7, err_msg=f"{section} {key}")  # fmt: skip
+                                       atol=ZERO_BY_CONSTRUCTION.get(key, 1e-7), err_msg=f"{section} {key}")  # fmt: skip
 
 
 def record() -> None:
