@@ -70,10 +70,17 @@ def test_the_report_covers_the_smoke_arms_their_reward_terms_and_terminations(ex
         assert (experiment_dir / image).exists(), image
 
 
+SAME_TRAINING = {"rtol": 1e-4, "atol": 1e-8}
+"""How close two runs of the same training are when their programs differ (the reward set is part
+of the compiled task): XLA rounds them differently on some CPUs (AVX-512: parameters 1e-5 apart
+relatively after one iteration, returns 4e-7; bit for bit with --xla_cpu_max_isa=AVX2)."""
+
+
 def test_the_switch_run_changes_reward_set_at_its_step(experiment_dir):
     """lift_dense_then_sparse (smoke: sparse from env step 5, 4-step episodes, 4 steps per iteration):
-    iteration 1's training episodes paid only dense terms, exactly those of lift_dense (the same
-    agent and seeds, so far the same training), iteration 2's only sparse ones."""
+    iteration 1's training episodes paid only dense terms, those of lift_dense (the same agent and
+    seeds, so far the same training; equal to float rounding, ``SAME_TRAINING``), iteration 2's only
+    sparse ones."""
     def returns(run_name, terms):
         rows = report.read_csv(str(experiment_dir / run_name / "train.csv"))
         assert all(r["train/episodes"] == 8 for r in rows)  # one episode per environment and iteration
@@ -83,15 +90,17 @@ def test_the_switch_run_changes_reward_set_at_its_step(experiment_dir):
     assert sorted(switch) == [(1, 0), (1, 1), (2, 0), (2, 1)]
     for seed in (0, 1):
         before, after = switch[1, seed], switch[2, seed]
-        assert {k: before[k] for k in nd.DENSE_TERMS} == dense[1, seed] and before["approach"] > 0
+        assert {k: before[k] for k in nd.DENSE_TERMS} == pytest.approx(dense[1, seed], rel=SAME_TRAINING["rtol"])
+        assert before["approach"] > 0
         assert all(before[k] == 0.0 for k in set(nd.SPARSE_TERMS) - {"action_rate"})
         assert all(after[k] == 0.0 for k in set(nd.DENSE_TERMS) - {"action_rate"}) and after["pass_target"] < 0
 
 
 def test_the_switch_run_continues_with_the_same_parameters_and_optimiser(experiment_dir):
-    """One checkpoint lineage: at iteration 1 (dense) the switch run's parameters are lift_dense's, bit
-    for bit; iteration 2 (sparse) continued from them: Adam's step count holds the updates of both
-    iterations, the environments' clock ran on, and the parameters now differ from lift_dense's."""
+    """One checkpoint lineage: at iteration 1 (dense) the switch run's parameters are lift_dense's (to
+    float rounding, ``SAME_TRAINING``); iteration 2 (sparse) continued from them: Adam's step count
+    holds the updates of both iterations, the environments' clock ran on, and the parameters now
+    differ from lift_dense's by far more than rounding."""
     experiments = dict(configs.smoke(configs.needle()).runs())
 
     def checkpoints(run_name):
@@ -102,15 +111,15 @@ def test_the_switch_run_continues_with_the_same_parameters_and_optimiser(experim
         return [Checkpointer(str(directory)).restore_state(like, step) for step in (1, 2)]
 
     (first, second), (dense_first, dense_second) = checkpoints("lift_dense_then_sparse"), checkpoints("lift_dense")
-    jax.tree.map(np.testing.assert_array_equal, first.params, dense_first.params)
+    jax.tree.map(lambda a, b: np.testing.assert_allclose(a, b, **SAME_TRAINING), first.params, dense_first.params)
     agent = experiments["lift_dense_then_sparse"].agent
     updates = agent.num_minibatches * agent.num_epochs
     np.testing.assert_array_equal(optax.tree_utils.tree_get(first.opt_state, "count"), [updates, updates])
     np.testing.assert_array_equal(optax.tree_utils.tree_get(second.opt_state, "count"), [2 * updates, 2 * updates])
     np.testing.assert_array_equal(first.env_state.metrics["env_steps"], agent.unroll_length)
     np.testing.assert_array_equal(second.env_state.metrics["env_steps"], 2 * agent.unroll_length)
-    differ = jax.tree.leaves(jax.tree.map(lambda a, b: bool(np.any(np.asarray(a) != np.asarray(b))), second.params, dense_second.params))
-    assert any(differ)  # the sparse set's update
+    differ = jax.tree.map(lambda a, b: not np.allclose(a, b, **SAME_TRAINING), second.params, dense_second.params)
+    assert any(jax.tree.leaves(differ))  # the sparse set's update
 
 
 def test_every_run_finishes_and_its_terminations_sum_to_one(experiment_dir):
