@@ -10,10 +10,13 @@ import subprocess
 import sys
 import textwrap
 
+import jax
 import pytest
 
+from mjx_dex.agents.ppo import PPO, PPOConfig
 from mjx_dex.config import ConfigError
-from mjx_dex.sharding import make_mesh
+from mjx_dex.sharding import DataParallel, make_mesh
+from toy_tasks import PointReach
 
 SCRIPT = textwrap.dedent(
     """
@@ -80,20 +83,13 @@ def test_environments_are_split_and_parameters_replicated(results):
 
 def test_a_device_count_that_does_not_exist_or_divide_is_refused():
     with pytest.raises(ConfigError, match="num_devices"):
-        make_mesh(len(__import__("jax").devices()) + 1)
+        make_mesh(len(jax.devices()) + 1)
 
 
 def test_the_seeds_are_initialised_without_a_batched_lapack_call():
     """A batched QR (the orthogonal initialisation vmapped over seeds) never returned on
     jaxlib 0.10.2's CPU for the quickstart's policy at 3 seeds; ``DataParallel.init`` maps
     over the seeds, so the initialisation's LAPACK calls carry no batch dimension."""
-    import jax
-
-    sys.path.insert(0, os.path.dirname(__file__))
-    from mjx_dex.agents.ppo import PPO, PPOConfig
-    from mjx_dex.sharding import DataParallel
-    from toy_tasks import PointReach
-
     agent = PPO(PPOConfig(num_envs=4, unroll_length=2, policy_hidden_sizes=(8,), value_hidden_sizes=(8,)), PointReach(), 10)
     module = DataParallel(agent, make_mesh(1)).init.lower(jax.random.split(jax.random.PRNGKey(0), 3)).as_text()
     lapack_calls = [line for line in module.splitlines() if "custom_call @lapack" in line]
