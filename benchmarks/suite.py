@@ -27,6 +27,8 @@ warm-up:
   0.10 and 0.11 Brax compiles its epoch twice (the second epoch's inputs arrive
   sharded unlike the first's), so the first two epochs include compilation.
 
+Every row records its date and ``--source`` (default: ``git describe`` of the checkout), and
+the markdown lists, for a task whose rows mix measurements, which rows each gave.
 Every row records its peak memory: the device's ``peak_bytes_in_use`` where the
 backend reports it (GPU), else the process's maximum resident set size (CPU). A row
 that runs out of device memory is recorded and the larger env counts of the same
@@ -263,7 +265,8 @@ def measure_row(plan: dict, args, environment: dict) -> dict:
         spec = {**plan, **settings, "cache_dir": args.cache_dir or fresh_cache_dir}
         status, result = call_child(spec, args.row_timeout_s)
         row = {**plan, "device": environment["device"], "status": status, **settings,
-               "compilation_cache": "shared" if args.cache_dir else "fresh"}  # fmt: skip
+               "compilation_cache": "shared" if args.cache_dir else "fresh",
+               "date": environment["date"], "source": args.source}  # fmt: skip
         if status != "ok":
             return {**row, "reason": result}
         row.update(result)
@@ -318,6 +321,22 @@ def rate(rows: list[dict], kind: str, task: str, agent: str | None, num_envs: in
     return "-"
 
 
+def provenance(row: dict) -> str:
+    return f"{row.get('date', 'undated')}, {row.get('source', 'unknown source')}"
+
+
+def provenance_lines(task_rows: list[dict]) -> list[str]:
+    """Where a task's rows come from more than one measurement (date, source), which rows each one gave."""
+    groups: dict[str, list[str]] = {}
+    for r in task_rows:
+        groups.setdefault(provenance(r), []).append(f"{r['kind']}{'' if r['agent'] is None else ' ' + r['agent']} {r['num_envs']}")
+    if len(groups) < 2:
+        return []
+    return ["", "Rows from different measurements (compare rates within one):", ""] + [
+        f"- {where}: {', '.join(names)}" for where, names in groups.items()
+    ]
+
+
 def markdown(environment: dict, rows: list[dict]) -> str:
     """One table per task: env steps/s per env count for each measure, then the training rows' details."""
     versions = ", ".join(f"{k} {v}" for k, v in environment["versions"].items())
@@ -350,6 +369,7 @@ def markdown(environment: dict, rows: list[dict]) -> str:
                 lines.append(f"| {r['agent']} | {r['num_envs']} | ok | {r['gradient_steps_per_second']:,.1f} | "
                              f"{r['first_iteration_s']:.1f} | {'-' if cached is None else f'{cached:.1f}'} | "
                              f"{r['peak_memory_bytes'] / 2**30:.2f} ({r['memory_source']}) |")  # fmt: skip
+        lines += provenance_lines(task_rows)
         brax = [r for r in task_rows if r["kind"] == "brax_ppo"]
         if brax:
             lines += ["", "| PPO vs Brax ppo.train (one process) | envs | ours env steps/s | Brax env steps/s | ours / Brax |",
@@ -396,6 +416,16 @@ def plot_scaling(rows: list[dict], directory: str) -> list[str]:
     return paths
 
 
+def source_revision() -> str:
+    """``git describe --always --dirty`` of the checkout holding this file, or "unknown" (no git, no repository)."""
+    try:
+        described = subprocess.run(["git", "describe", "--always", "--dirty"], cwd=os.path.dirname(os.path.abspath(__file__)),
+                                   capture_output=True, text=True, timeout=10)  # fmt: skip
+    except (OSError, subprocess.TimeoutExpired):
+        return "unknown"
+    return described.stdout.strip() if described.returncode == 0 and described.stdout.strip() else "unknown"
+
+
 def parse_args(argv=None):
     from mjx_dex import tasks
 
@@ -419,7 +449,11 @@ def parse_args(argv=None):
     parser.add_argument("--out", default="suite.json")
     parser.add_argument("--markdown", default="")
     parser.add_argument("--plots", default="", help="directory for the scaling plots")
+    parser.add_argument("--source", default=None,
+                        help="what was measured, kept in every new row (default: `git describe` of this checkout, else 'unknown')")
     args = parser.parse_args(argv)
+    if args.source is None:
+        args.source = source_revision()
     args.tasks = tasks.list_tasks() if args.tasks == "all" else args.tasks.split(",")
     for name in args.tasks:
         if name not in tasks.list_tasks():

@@ -149,16 +149,33 @@ class ObservationHistory(Wrapper):
         return self._with_history(next_state, history)
 
 
-class DivergenceGuard(Wrapper):
-    """Ends the episode of a diverged simulation (non-finite qpos, qvel, observation,
-    reward or reward component).
+MAX_ABS_QVEL = 1e3
+"""Joint speed (rad/s for hinges, m/s and rad/s for free joints) beyond which a step counts as
+diverged. An order of magnitude above the fastest joint of any task under uniform random
+actions (``benchmarks/joint_speeds.py``; docs/tasks/README.md, "Divergence bound"); a blown-up MJX step can stay finite for
+a step or two, with velocities of 1e6-1e9, before it turns into NaN."""
 
+
+class DivergenceGuard(Wrapper):
+    """Ends the episode of a diverged simulation: a non-finite qpos, qvel, observation,
+    reward or reward component, or (MJX data) any ``|qvel|`` above ``max_abs_qvel``.
+
+    The speed bound catches physics that exploded but stayed finite: one such step of
+    ``prosthetic_grasp`` threw the object 1e7-1e8 m in 40 ms and paid an approach
+    penalty of that size, which, replayed for 32 iterations, wrecked two of three SAC
+    seeds' critics (docs/results/grasp_algos/h200_2026-12-24_sac).
     The diverged environment gets done = 1, zero rewards and finite observations, and
     ``metrics["diverged"] = 1``; ``AutoReset`` then starts it afresh. Other
     environments of the batch and the learner never see the NaN (SPEC section 7).
     The learners take such a step as a truncation that carries no transition
     (``acting.transition_weights``): no termination, no weight, no replay.
     """
+
+    def __init__(self, env: Env, max_abs_qvel: float = MAX_ABS_QVEL):
+        super().__init__(env)
+        if not max_abs_qvel > 0:
+            raise ValueError(f"DivergenceGuard: max_abs_qvel must be > 0, got {max_abs_qvel}")
+        self.max_abs_qvel = float(max_abs_qvel)
 
     def reset(self, rng: jax.Array) -> State:
         state = self.env.reset(rng)
@@ -170,6 +187,8 @@ class DivergenceGuard(Wrapper):
                   *jax.tree.leaves(next_state.info.get("rewards", {}))]  # fmt: skip
         finite = jnp.all(jnp.stack([jnp.all(jnp.isfinite(leaf)) for leaf in leaves]))
         diverged = ~finite
+        if isinstance(next_state.pipeline_state, mjx.Data):
+            diverged = diverged | jnp.any(jnp.abs(next_state.pipeline_state.qvel) > self.max_abs_qvel)
         zero_if_diverged = lambda x: jnp.where(diverged, jnp.zeros_like(x), x)
         info = dict(next_state.info)
         if "rewards" in info:

@@ -58,6 +58,7 @@ def test_every_row_kind_produces_its_fields(tiny_suite):
         assert row["env_steps_per_second"] > 0 and row["peak_memory_bytes"] > 0
         assert row["memory_source"] == "host_rss"  # the CPU backend reports no device memory
         assert row["compilation_cache"] == "shared"
+        assert row["date"] == result["environment"]["date"] and row["source"] == suite_module().source_revision()
     for agent in ("ppo", "residual_ppo"):
         train = rows[("train", agent)]
         assert train["gradient_steps_per_second"] > 0 and train["first_iteration_s"] > 0
@@ -90,6 +91,18 @@ def test_rows_already_measured_are_kept_not_remeasured(tiny_suite, tmp_path):
     assert done.returncode == 0, done.stderr[-3000:]
     assert done.stdout.strip() == ""  # every planned row was there: nothing measured, nothing printed
     assert json.loads(out.read_text())["rows"] == result["rows"]
+
+
+def test_the_markdown_says_which_rows_each_measurement_gave_where_a_task_mixes_them():
+    suite = suite_module()
+    row = {"kind": "train", "task": "hand_block", "agent": "ppo", "num_envs": 8, "device": "cpu", "status": "ok",
+           "env_steps_per_second": 10.0, "gradient_steps_per_second": 1.0, "first_iteration_s": 1.0,
+           "peak_memory_bytes": 2**30, "memory_source": "host_rss", "date": "2026-12-22", "source": "abc1234"}  # fmt: skip
+    environment = {"device": "cpu", "platform": "cpu", "versions": {"jax": "0"}, "date": "2026-12-24"}
+    one_measurement = suite.markdown(environment, [row, {**row, "num_envs": 16}])
+    assert "different measurements" not in one_measurement
+    mixed = suite.markdown(environment, [row, {**row, "num_envs": 16, "date": "2026-12-24", "source": "def5678"}])
+    assert "- 2026-12-22, abc1234: train ppo 8\n- 2026-12-24, def5678: train ppo 16" in mixed
 
 
 @pytest.mark.parametrize(

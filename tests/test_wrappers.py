@@ -67,6 +67,36 @@ def test_divergence_guard_resets_only_the_diverged_env_and_counts_it():
     np.testing.assert_array_equal(states.done[2], 1.0)
 
 
+class LaunchedBall(FallingBall):
+    """FallingBall whose vertical speed jumps to ``LAUNCH_M_PER_S`` (finite) at step 3: physics that blew up but stayed finite."""
+
+    LAUNCH_M_PER_S = 1e6
+
+    def step(self, state, action):
+        next_state = super().step(state, action)
+        qvel = next_state.pipeline_state.qvel
+        launched = jnp.where(next_state.info["t"] == 3, qvel.at[2].set(self.LAUNCH_M_PER_S), qvel)
+        return next_state.replace(pipeline_state=next_state.pipeline_state.replace(qvel=launched))
+
+
+def test_divergence_guard_ends_a_finite_step_beyond_the_speed_bound():
+    state_keys = jax.random.split(jax.random.PRNGKey(2), 2)
+    guarded = wrappers.wrap_for_training(LaunchedBall(), episode_length=100)
+    _, states = rollout(guarded, guarded.reset(state_keys), jnp.zeros((5, 2, 1)))
+    np.testing.assert_array_equal(np.asarray(states.metrics["diverged"]), [[0, 0], [0, 0], [1, 1], [0, 0], [0, 0]])
+    np.testing.assert_array_equal(states.done[2], 1.0)
+    np.testing.assert_array_equal(states.reward[2], 0.0)
+    np.testing.assert_array_equal(states.info["final_obs"]["state"][2], 0.0)  # what the learner sees of it: zeros
+    np.testing.assert_array_equal(states.obs["state"][2, :, 3:], 0.0)  # and the env starts afresh, at rest
+    # a bound above the launch lets the same step through: the bound, not finiteness, decided
+    loose = wrappers.VmapWrapper(wrappers.DivergenceGuard(LaunchedBall(), max_abs_qvel=10 * LaunchedBall.LAUNCH_M_PER_S))
+    _, states = rollout(loose, loose.reset(state_keys), jnp.zeros((5, 2, 1)))
+    np.testing.assert_array_equal(np.asarray(states.metrics["diverged"]), 0.0)
+    assert float(states.pipeline_state.qvel[2, 0, 2]) == LaunchedBall.LAUNCH_M_PER_S
+    with pytest.raises(ValueError, match="max_abs_qvel"):
+        wrappers.DivergenceGuard(FallingBall(), max_abs_qvel=0.0)
+
+
 def test_domain_randomization_gives_each_env_its_own_model():
     def sample_gravity(rng, model):
         return {"opt": model.opt.replace(gravity=jnp.array([0.0, 0.0, -jax.random.uniform(rng, (), minval=1.0, maxval=20.0)]))}
