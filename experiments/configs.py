@@ -6,6 +6,8 @@
 import dataclasses
 from typing import Any, Callable
 
+import jax
+
 from mjx_dex import agents
 from mjx_dex.agents.ppo import PPOConfig
 from mjx_dex.config import check
@@ -35,6 +37,12 @@ class RunConfig:
     """At the end, draw the final evaluation's first episode of the best seed into ``filmstrip.png`` (in the
     report; the evaluation records it, so nothing more is compiled; skipped with a warning where no OpenGL
     backend renders, ``mjx_dex.render``)."""
+    primary_metric: str = ""
+    """The evaluation metric the report leads with, from the first to the last evaluation, per seed
+    (a task metric such as ``position_error_m``; the ``eval/`` prefix is optional); "": none."""
+    report_note: str = ""
+    """A paragraph under the report's title saying what the run is (the quickstart's says what its CPU
+    and GPU sizes show)."""
 
     def __post_init__(self):
         check(self.num_seeds >= 1, "num_seeds", f"must be >= 1, got {self.num_seeds}")
@@ -67,33 +75,49 @@ class Experiment:
         )
 
 
-def quickstart() -> Experiment:
-    """A small PPO run on hand_block (rotate_z) that finishes on a laptop CPU in minutes.
+QUICKSTART_CPU_NOTE = (
+    "The quickstart at CPU size (no GPU found): PPO on `space_grasp` (li2025pirl's arm and floating tool), "
+    "128 envs x 10 steps x 20 iterations = 25,600 env steps per seed, about two minutes on 2 CPU cores, "
+    "half of it compilation. In that budget the arm learns the first stage of the grasp: its gripper moves "
+    "toward the tool's handle (`position_error_m` falls, the return rises). Aligning with the handle, "
+    "closing and holding take millions of env steps: on a GPU the same command trains 4096 envs x 16 steps "
+    "x 200 iterations (13M env steps per seed)."
+)
+QUICKSTART_GPU_NOTE = (
+    "The quickstart at GPU size (a GPU was found): PPO on `space_grasp` (li2025pirl's arm and floating tool), "
+    "4096 envs x 16 steps x 200 iterations = 13M env steps per seed. Lead metric: the gripper's distance to "
+    "the tool's handle (`position_error_m`); `success` is the grasp held. On a 2-core CPU the same command "
+    "trains 25,600 env steps and shows the reach only."
+)
 
-    19k environment steps: far too few to learn reorientation itself (that takes
-    millions), so the posture term of tams2018inhand eq. (2) is weighted up (hand_weight 1.0
-    instead of 0.05): the policy learns to hold the block in a precision grasp, which
-    the evaluation's ``episode/return/hand`` shows within the budget (on CPU, 2026-12-17:
-    -121 before training, -101 after 15 iterations, -85 after 30). Compilation is about
-    60% of the run's wall time on a 2-core CPU (first iteration after 77 of 128 s).
+
+def quickstart() -> Experiment:
+    """A first PPO run that shows learning within minutes: ``space_grasp``'s arm reaching for the floating tool.
+
+    The task is the one a CPU budget can show learning on: ``hand_block`` reorientation
+    needs millions of env steps (on a 2-core CPU, 19k env steps of it made the orientation
+    error worse: 1.32 -> 1.80 rad), whereas reaching, the first stage of li2025pirl's grasp,
+    improves within 25,600: 3 seeds of this config on a 2-core CPU (2026-12-24, main
+    875a5dc) took the gripper-handle distance from 0.267 m to 0.184, 0.223 and 0.138 m
+    and the return from -114 to -81, -76 and -74. The report leads with that distance
+    (``run.primary_metric``) and says what the run is (``run.report_note``).
+
+    Sizes follow the device (``jax.default_backend()``): off a GPU, 128 envs x 10 steps x 20
+    iterations; on a GPU, 4096 envs x 16 steps x 200 iterations (not yet measured there).
+    Every field stays overridable (``--agent.num_envs``...).
     """
+    on_gpu = jax.default_backend() == "gpu"
+    sizes = dict(num_envs=4096, unroll_length=16, num_iterations=200, num_minibatches=8, num_eval_envs=256) if on_gpu else \
+        dict(num_envs=128, unroll_length=10, num_iterations=20, num_minibatches=4, num_eval_envs=32)  # fmt: skip
     return Experiment(
         name="quickstart",
-        task_name="hand_block",
-        task=default_config("hand_block", variant="rotate_z", hand_weight=1.0),
+        task_name="space_grasp",
+        task=default_config("space_grasp"),
         agent=PPOConfig(
-            num_envs=64,
-            unroll_length=10,
-            num_iterations=30,
-            num_minibatches=4,
-            num_epochs=4,
-            learning_rate=1e-3,
-            entropy_cost=1e-3,
-            policy_hidden_sizes=(128, 128),
-            value_hidden_sizes=(128, 128),
-            num_eval_envs=32,
-        ),
-        run=RunConfig(eval_every=15, checkpoint_every=15),
+            num_epochs=4, learning_rate=1e-3, entropy_cost=1e-3, policy_hidden_sizes=(128, 128), value_hidden_sizes=(128, 128), **sizes,
+        ),  # fmt: skip
+        run=RunConfig(eval_every=20 if on_gpu else 10, checkpoint_every=50 if on_gpu else 10, primary_metric="position_error_m",
+                      report_note=QUICKSTART_GPU_NOTE if on_gpu else QUICKSTART_CPU_NOTE),  # fmt: skip
     )
 
 
@@ -218,6 +242,10 @@ def grasp_algos():
         # iteration there) fits one 10-minute device call with its replay buffer, which
         # cannot travel between machines; a 6M curve whose success still climbs at its end
         # is the case for more (a run resumes from its checkpoint while the machine stays warm).
+        # Measured at 6M (one H200, 2026-12-24, docs/results/grasp_algos/h200_2026-12-24_sac): the
+        # seed that learned rose from 0 at 3.3M to 0.90 at 4.9M and stayed at 0.89-0.93 to 6M
+        # (flat at the end: the budget suffices for SAC); the two others were wrecked by one
+        # exploded-but-finite transition, which DivergenceGuard's speed bound now keeps out.
         # Every network reads the wrist depth image and the hand's proprioception, the critics as the
         # policies (GraspAlgosExperiment's docstring says why).
         ppo=PPOConfig(num_envs=2048, unroll_length=16, num_minibatches=8, num_epochs=4, num_eval_envs=256,

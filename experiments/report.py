@@ -16,6 +16,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from scipy import stats  # noqa: E402
 
+from mjx_dex.config import ConfigError  # noqa: E402
+
 # Metrics shown in the report, when the task logs them.
 REPORTED_METRICS = (
     "eval/episode/return",
@@ -184,10 +186,46 @@ def filmstrip_lines(experiment_dir: str, run_dirs: dict[str, str]) -> list[str]:
     return ["## Policies", "", "One evaluation episode of each run's best seed.", ""] + lines if lines else []
 
 
+LOWER_IS_BETTER_WORDS = ("error", "distance", "dropped", "fell", "knocked", "lost", "diverged")
+"""A metric whose name holds one of these is better when it falls (the primary metric's reading)."""
+
+
+def primary_metric_lines(eval_rows: list[dict], name: str) -> list[str]:
+    """The report's lead: ``name`` at the first and last evaluation (mean ± 95% CI over seeds) and each
+    seed's change; raises ``ConfigError`` naming ``run.primary_metric`` if the run did not evaluate it."""
+    metric = name if name.startswith("eval/") else f"eval/{name}"
+    if metric not in eval_rows[0]:
+        known = ", ".join(k.removeprefix("eval/") for k in eval_rows[0] if k.startswith("eval/"))
+        raise ConfigError(f"invalid config value for 'run.primary_metric': {name!r} is not an evaluation metric of this run; "
+                          f"its metrics: {known}")  # fmt: skip
+    iterations = sorted({row["iteration"] for row in eval_rows})
+    first, last = iterations[0], iterations[-1]
+    per_seed = {int(row["seed"]): {} for row in eval_rows}
+    for row in eval_rows:
+        if row["iteration"] in (first, last):
+            per_seed[int(row["seed"])][row["iteration"]] = row[metric]
+    _, mean, ci = by_iteration(eval_rows, metric)
+    lower_is_better = any(word in metric for word in LOWER_IS_BETTER_WORDS)
+    changes = [values[last] - values[first] for _, values in sorted(per_seed.items())]
+    better = sum((c < 0) if lower_is_better else (c > 0) for c in changes)
+    short = metric.removeprefix("eval/")
+    return [
+        f"**{short}** ({'lower' if lower_is_better else 'higher'} is better): {format_mean_ci(mean[0], ci[0])} at the first "
+        f"evaluation, {format_mean_ci(mean[-1], ci[-1])} at the last (iteration {int(last)}); change per seed: "
+        + ", ".join(f"{c:+.3f}" for c in changes) + f"; {better} of {len(changes)} seeds better.",
+        "",
+    ]  # fmt: skip
+
+
 def write_report(run_dir: str, config: dict) -> str:
     """Writes ``learning_curve.png`` and ``report.md`` into ``run_dir``; returns the report path."""
     eval_rows = read_csv(os.path.join(run_dir, "eval.csv"))
     metrics = [m for m in REPORTED_METRICS if m in eval_rows[0]]
+    primary = config["run"].get("primary_metric", "")
+    primary_lines = primary_metric_lines(eval_rows, primary) if primary else []
+    if primary:
+        primary_key = primary if primary.startswith("eval/") else f"eval/{primary}"
+        metrics = [primary_key] + [m for m in metrics if m != primary_key]
     plot_curves(eval_rows, metrics[:3], os.path.join(run_dir, "learning_curve.png"), config["name"])
     iterations = sorted({row["iteration"] for row in eval_rows})
     first, last = iterations[0], iterations[-1]
@@ -202,6 +240,12 @@ def write_report(run_dir: str, config: dict) -> str:
         "Values: mean over seeds ± 95% confidence interval (Student t; n/a with one seed) of the "
         "deterministic-policy evaluation.",
         "",
+    ]
+    note = config["run"].get("report_note", "")
+    if note:
+        lines[2:2] = [note, ""]
+    lines += primary_lines
+    lines += [
         f"| metric | first evaluation (iteration {int(first)}) | last evaluation (iteration {int(last)}) |",
         "| --- | --- | --- |",
     ]

@@ -58,6 +58,8 @@ def resolve_config(name: str, overrides: dict[str, str], smoke: bool = False):
         raise ConfigError(f"the ppo section is now called agent: use --agent.{renamed[0][4:]} (not --{renamed[0]})")
     if "task_name" in overrides and isinstance(config, configs.Experiment):
         task_name = overrides.pop("task_name")
+        if task_name != config.task_name:  # the experiment's report lead and note were about its own task
+            config = dataclasses.replace(config, run=dataclasses.replace(config.run, primary_metric="", report_note=""))
         config = dataclasses.replace(config, task_name=task_name, task=default_config(task_name))
     if "agent_name" in overrides and isinstance(config, configs.Experiment):
         agent_name = overrides.pop("agent_name")
@@ -108,9 +110,14 @@ def main(argv: list[str] | None = None) -> int:
         parser.error("an experiment name is required; use --list to see them")
     try:
         overrides = parse_cli_overrides(rest)
-        config = resolve_config(args.name, overrides, smoke=args.smoke)
-        if args.resume and os.path.exists(os.path.join(args.resume, "config.json")):
-            config = resume_config(config, args.resume, overrides)
+        resuming = bool(args.resume) and os.path.exists(os.path.join(args.resume, "config.json"))
+        if resuming and isinstance(configs.get_experiment(args.name), configs.Experiment):
+            # the overrides apply to the run's own config, whatever task the experiment now defaults to
+            config = resume_config(configs.get_experiment(args.name), args.resume, overrides)
+        else:
+            config = resolve_config(args.name, overrides, smoke=args.smoke)
+            if resuming:
+                config = resume_config(config, args.resume, overrides)
     except (ConfigError, ValueError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2

@@ -50,7 +50,8 @@ from mjx_dex.experiments.configs import Experiment, RunConfig
 
 # Run fields that may change when resuming (how the run is recorded); the agent's
 # config names its own (``RESUMABLE_FIELDS``, e.g. ``num_iterations``).
-RESUMABLE_RUN_FIELDS = ("eval_every", "checkpoint_every", "output_dir", "progress", "stop_after_s", "num_devices", "filmstrip")
+RESUMABLE_RUN_FIELDS = ("eval_every", "checkpoint_every", "output_dir", "progress", "stop_after_s", "num_devices", "filmstrip",
+                        "primary_metric", "report_note")
 COMPARED_SECTIONS = ["name", "task_name", "task", "agent_name", "agent", "run"]
 
 

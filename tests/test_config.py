@@ -3,6 +3,7 @@
 import json
 
 import pytest
+import quickstart_on_hand
 
 from mjx_dex.agents.ppo import PPOConfig
 from mjx_dex.config import ConfigError, apply_overrides, from_dict, parse_cli_overrides, to_dict
@@ -52,8 +53,27 @@ def test_from_dict_inverts_to_dict_for_nested_configs():
         from_dict(type(config.task), {"no_such_field": 1})
 
 
+def hand_quickstart():
+    from mjx_dex.experiments.run import resolve_config
+
+    return resolve_config("quickstart", dict(quickstart_on_hand.OVERRIDES))
+
+
+def test_the_quickstart_leads_with_the_reach_and_a_task_override_drops_that_lead():
+    from mjx_dex.experiments.run import resolve_config
+
+    config = get_experiment("quickstart")  # the CPU sizes: the tests run off a GPU
+    assert config.task_name == "space_grasp" and config.run.primary_metric == "position_error_m"
+    assert config.agent.num_envs * config.agent.unroll_length * config.agent.num_iterations == 25_600
+    assert "CPU size" in config.run.report_note and "on a GPU the same command" in config.run.report_note
+    hand = resolve_config("quickstart", {"task_name": "hand_egg"})
+    assert hand.task_name == "hand_egg" and hand.run.primary_metric == "" and hand.run.report_note == ""
+    same = resolve_config("quickstart", {"task_name": "space_grasp", "run.primary_metric": "eval/success"})
+    assert same.run.primary_metric == "eval/success" and same.run.report_note == config.run.report_note
+
+
 def test_overrides_convert_types_and_nest():
-    config = get_experiment("quickstart")
+    config = hand_quickstart()
     overrides = parse_cli_overrides(
         ["--agent.learning_rate", "1e-3", "--agent.policy-hidden-sizes=64,64", "--task.variant", "xyz", "--run.progress", "false"]
     )
@@ -80,7 +100,7 @@ def test_overrides_convert_types_and_nest():
 )
 def test_bad_overrides_are_refused_with_the_field_name(overrides, message):
     with pytest.raises(ConfigError, match=message):
-        apply_overrides(get_experiment("quickstart"), overrides)
+        apply_overrides(hand_quickstart(), overrides)
 
 
 def test_cli_parser_refuses_dangling_flags():

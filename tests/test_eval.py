@@ -10,6 +10,7 @@ import shutil
 import jax
 import numpy as np
 import pytest
+import quickstart_on_hand
 
 from mjx_dex import domain, tasks
 from mjx_dex.experiments import eval as evaluation, runner
@@ -25,7 +26,7 @@ def read_rows(path):
 def dr_run(tmp_path_factory):
     """A 2-iteration quickstart smoke run with domain randomisation on, and its config."""
     tmp_path = tmp_path_factory.mktemp("dr_run")
-    overrides = {"run.progress": "false", "run.output_dir": str(tmp_path), "task.wrappers.domain_randomization": "true",
+    overrides = {**quickstart_on_hand.OVERRIDES, "run.progress": "false", "run.output_dir": str(tmp_path), "task.wrappers.domain_randomization": "true",
                  "run.filmstrip": "true"}  # fmt: skip
     config = resolve_config("quickstart", overrides, smoke=True)
     return runner.run(config), config

@@ -10,6 +10,7 @@ import sys
 import jax
 import numpy as np
 import pytest
+import quickstart_on_hand
 
 from mjx_dex.checkpoint import Checkpointer, CheckpointMismatch
 from mjx_dex.experiments import runner
@@ -19,7 +20,8 @@ REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 def smoke_config(tmp_path, num_iterations):
-    config = resolve_config("quickstart", {"run.progress": "false", "run.output_dir": str(tmp_path)}, smoke=True)
+    config = resolve_config("quickstart", {**quickstart_on_hand.OVERRIDES, "run.progress": "false", "run.output_dir": str(tmp_path)},
+                            smoke=True)  # fmt: skip
     return dataclasses.replace(config, agent=dataclasses.replace(config.agent, num_iterations=num_iterations))
 
 
@@ -136,7 +138,8 @@ def test_cli_resume_of_a_missing_run_is_refused(tmp_path, capsys):
 def test_module_entry_point_runs_quickstart_smoke_bit_identical_to_the_same_run_in_this_process(runs, tmp_path):
     tmp_path_runs, full, _, _ = runs
     result = subprocess.run(
-        [sys.executable, "-m", "experiments.run", "quickstart", "--smoke", "--run.progress", "false", "--run.output_dir", str(tmp_path)],
+        [sys.executable, "-m", "experiments.run", "quickstart", "--smoke", *quickstart_on_hand.ARGS, "--run.progress", "false",
+         "--run.output_dir", str(tmp_path)],
         cwd=REPO, capture_output=True, text=True, timeout=900,
     )  # fmt: skip
     assert result.returncode == 0, result.stderr[-3000:]
@@ -233,7 +236,8 @@ elif point == "evaluation":  # eval_keys' first call gives the shapes the evalua
     runner.eval_keys = killing(runner.eval_keys)
 elif point == "report":
     report.write_report = killing(report.write_report)
-sys.exit(main(["quickstart", "--smoke", "--run.progress", "false", "--run.output_dir", out, "--agent.num_iterations", "3"]))
+sys.exit(main(["quickstart", "--smoke", "--task_name", "hand_block", "--task.hand_weight", "1.0", "--run.progress", "false",
+               "--run.output_dir", out, "--agent.num_iterations", "3"]))
 """
 
 
@@ -284,3 +288,18 @@ def test_every_python_block_of_the_readme_runs_as_written(runs, tmp_path, monkey
         exec(compile(block, f"README.md python block {index + 1}", "exec"), {"__name__": f"readme_block_{index + 1}"})
         ran += 1
     assert ran == len(blocks) - 1
+
+
+def test_the_report_leads_with_the_primary_metric_per_seed_and_refuses_one_the_run_lacks():
+    from mjx_dex.config import ConfigError
+    from mjx_dex.experiments import report
+
+    rows = [{"iteration": it, "env_steps": 100.0 * it, "seed": seed, "eval/position_error_m": error, "eval/success": 0.0}
+            for it, seed, error in [(0, 0, 0.30), (0, 1, 0.20), (10, 0, 0.10), (10, 1, 0.25)]]  # fmt: skip
+    (lead, blank) = report.primary_metric_lines(rows, "position_error_m")
+    # mean 0.25 -> 0.175; per seed -0.20 (better: an error falls) and +0.05
+    assert lead.startswith("**position_error_m** (lower is better): 0.250 ± ") and blank == ""
+    assert "0.175 ± " in lead and "change per seed: -0.200, +0.050; 1 of 2 seeds better." in lead
+    assert "(higher is better)" in report.primary_metric_lines(rows, "eval/success")[0]
+    with pytest.raises(ConfigError, match=r"'run.primary_metric': 'orientation_error_rad' is not an evaluation metric.*position_error_m"):
+        report.primary_metric_lines(rows, "orientation_error_rad")
