@@ -77,8 +77,8 @@ class Experiment:
 
 QUICKSTART_CPU_NOTE = (
     "The quickstart at CPU size (no GPU found): PPO on `space_grasp` (li2025pirl's arm and floating tool), "
-    "128 envs x 10 steps x 20 iterations = 25,600 env steps per seed, about two minutes on 2 CPU cores, "
-    "half of it compilation. In that budget the arm learns the first stage of the grasp: its gripper moves "
+    "128 envs x 10 steps x 20 iterations = 25,600 env steps per seed, one to two minutes on 2 CPU cores, "
+    "most of it compilation. In that budget the arm learns the first stage of the grasp: its gripper moves "
     "toward the tool's handle (`position_error_m` falls, the return rises). Aligning with the handle, "
     "closing and holding take millions of env steps: on a GPU the same command trains 4096 envs x 16 steps "
     "x 200 iterations (13M env steps per seed)."
