@@ -75,20 +75,34 @@ class Experiment:
         )
 
 
-QUICKSTART_CPU_NOTE = (
-    "The quickstart at CPU size (no GPU found): PPO on `space_grasp` (li2025pirl's arm and floating tool), "
-    "128 envs x 10 steps x 20 iterations = 25,600 env steps per seed, one to two minutes on 2 CPU cores, "
-    "most of it compilation. In that budget the arm learns the first stage of the grasp: its gripper moves "
-    "toward the tool's handle (`position_error_m` falls, the return rises). Aligning with the handle, "
-    "closing and holding take millions of env steps: on a GPU the same command trains 4096 envs x 16 steps "
-    "x 200 iterations (13M env steps per seed)."
-)
-QUICKSTART_GPU_NOTE = (
-    "The quickstart at GPU size (a GPU was found): PPO on `space_grasp` (li2025pirl's arm and floating tool), "
-    "4096 envs x 16 steps x 200 iterations = 13M env steps per seed. Lead metric: the gripper's distance to "
-    "the tool's handle (`position_error_m`); `success` is the grasp held. On a 2-core CPU the same command "
-    "trains 25,600 env steps and shows the reach only."
-)
+QUICKSTART_SIZES = {
+    "cpu": dict(num_envs=128, unroll_length=10, num_iterations=20, num_minibatches=4, num_eval_envs=32),
+    "gpu": dict(num_envs=4096, unroll_length=16, num_iterations=200, num_minibatches=8, num_eval_envs=256),
+}
+"""The quickstart's PPO sizes off a GPU and on one (``quickstart``)."""
+
+
+def _env_steps(sizes: dict) -> int:
+    return sizes["num_envs"] * sizes["unroll_length"] * sizes["num_iterations"]
+
+
+def _shape(sizes: dict) -> str:
+    return f"{sizes['num_envs']} envs x {sizes['unroll_length']} steps x {sizes['num_iterations']} iterations"
+
+
+def quickstart_note(on_gpu: bool) -> str:
+    """The quickstart report's note: what this run is and what the other device's size does."""
+    cpu, gpu = QUICKSTART_SIZES["cpu"], QUICKSTART_SIZES["gpu"]
+    task = "PPO on `space_grasp` (li2025pirl's arm and floating tool), "
+    if on_gpu:
+        return (f"The quickstart at GPU size (a GPU was found): {task}{_shape(gpu)} = {_env_steps(gpu) / 1e6:.0f}M env steps "
+                "per seed. Lead metric: the gripper's distance to the tool's handle (`position_error_m`); `success` is the "
+                f"grasp held. On a 2-core CPU the same command trains {_env_steps(cpu):,} env steps and shows the reach only.")  # fmt: skip
+    return (f"The quickstart at CPU size (no GPU found): {task}{_shape(cpu)} = {_env_steps(cpu):,} env steps per seed, one to "
+            "two minutes on 2 CPU cores, most of it compilation. In that budget the arm learns the first stage of the grasp: "
+            "its gripper moves toward the tool's handle (`position_error_m` falls, the return rises). Aligning with the "
+            f"handle, closing and holding take millions of env steps: on a GPU the same command trains {_shape(gpu)} "
+            f"({_env_steps(gpu) / 1e6:.0f}M env steps per seed).")  # fmt: skip
 
 
 def quickstart() -> Experiment:
@@ -107,8 +121,7 @@ def quickstart() -> Experiment:
     Every field stays overridable (``--agent.num_envs``...).
     """
     on_gpu = jax.default_backend() == "gpu"
-    sizes = dict(num_envs=4096, unroll_length=16, num_iterations=200, num_minibatches=8, num_eval_envs=256) if on_gpu else \
-        dict(num_envs=128, unroll_length=10, num_iterations=20, num_minibatches=4, num_eval_envs=32)  # fmt: skip
+    sizes = QUICKSTART_SIZES["gpu" if on_gpu else "cpu"]
     return Experiment(
         name="quickstart",
         task_name="space_grasp",
@@ -117,7 +130,7 @@ def quickstart() -> Experiment:
             num_epochs=4, learning_rate=1e-3, entropy_cost=1e-3, policy_hidden_sizes=(128, 128), value_hidden_sizes=(128, 128), **sizes,
         ),  # fmt: skip
         run=RunConfig(eval_every=20 if on_gpu else 10, checkpoint_every=50 if on_gpu else 10, primary_metric="position_error_m",
-                      report_note=QUICKSTART_GPU_NOTE if on_gpu else QUICKSTART_CPU_NOTE),  # fmt: skip
+                      report_note=quickstart_note(on_gpu)),  # fmt: skip
     )
 
 

@@ -190,10 +190,15 @@ LOWER_IS_BETTER_WORDS = ("error", "distance", "dropped", "fell", "knocked", "los
 """A metric whose name holds one of these is better when it falls (the primary metric's reading)."""
 
 
+def eval_column(name: str) -> str:
+    """``eval.csv``'s column of metric ``name`` (given with or without its ``eval/`` prefix)."""
+    return name if name.startswith("eval/") else f"eval/{name}"
+
+
 def primary_metric_lines(eval_rows: list[dict], name: str) -> list[str]:
     """The report's lead: ``name`` at the first and last evaluation (mean ± 95% CI over seeds) and each
     seed's change; raises ``ConfigError`` naming ``run.primary_metric`` if the run did not evaluate it."""
-    metric = name if name.startswith("eval/") else f"eval/{name}"
+    metric = eval_column(name)
     if metric not in eval_rows[0]:
         known = ", ".join(k.removeprefix("eval/") for k in eval_rows[0] if k.startswith("eval/"))
         raise ConfigError(f"invalid config value for 'run.primary_metric': {name!r} is not an evaluation metric of this run; "
@@ -224,8 +229,7 @@ def write_report(run_dir: str, config: dict) -> str:
     primary = config["run"].get("primary_metric", "")
     primary_lines = primary_metric_lines(eval_rows, primary) if primary else []
     if primary:
-        primary_key = primary if primary.startswith("eval/") else f"eval/{primary}"
-        metrics = [primary_key] + [m for m in metrics if m != primary_key]
+        metrics = [eval_column(primary)] + [m for m in metrics if m != eval_column(primary)]
     plot_curves(eval_rows, metrics[:3], os.path.join(run_dir, "learning_curve.png"), config["name"])
     iterations = sorted({row["iteration"] for row in eval_rows})
     first, last = iterations[0], iterations[-1]

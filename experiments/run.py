@@ -111,9 +111,10 @@ def main(argv: list[str] | None = None) -> int:
     try:
         overrides = parse_cli_overrides(rest)
         resuming = bool(args.resume) and os.path.exists(os.path.join(args.resume, "config.json"))
-        if resuming and isinstance(configs.get_experiment(args.name), configs.Experiment):
+        default = configs.get_experiment(args.name)
+        if resuming and isinstance(default, configs.Experiment):
             # the overrides apply to the run's own config, whatever task the experiment now defaults to
-            config = resume_config(configs.get_experiment(args.name), args.resume, overrides)
+            config = resume_config(default, args.resume, overrides)
         else:
             config = resolve_config(args.name, overrides, smoke=args.smoke)
             if resuming:

@@ -236,9 +236,9 @@ elif point == "evaluation":  # eval_keys' first call gives the shapes the evalua
     runner.eval_keys = killing(runner.eval_keys)
 elif point == "report":
     report.write_report = killing(report.write_report)
-sys.exit(main(["quickstart", "--smoke", "--task_name", "hand_block", "--task.hand_weight", "1.0", "--run.progress", "false",
-               "--run.output_dir", out, "--agent.num_iterations", "3"]))
-"""
+sys.exit(main(["quickstart", "--smoke", *HAND_ARGS, "--run.progress", "false", "--run.output_dir", out,
+               "--agent.num_iterations", "3"]))
+""".replace("HAND_ARGS", repr(quickstart_on_hand.ARGS))
 
 
 @pytest.fixture(scope="module")
