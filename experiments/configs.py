@@ -117,7 +117,8 @@ def quickstart() -> Experiment:
     (``run.primary_metric``) and says what the run is (``run.report_note``).
 
     Sizes follow the device (``jax.default_backend()``): off a GPU, 128 envs x 10 steps x 20
-    iterations; on a GPU, 4096 envs x 16 steps x 200 iterations (not yet measured there).
+    iterations; on a GPU, 4096 envs x 16 steps x 200 iterations (one H200, 2026-12-24: 170 s, distance
+    0.266 -> 0.021 m, success 0 -> 1.0; docs/results/quickstart).
     Every field stays overridable (``--agent.num_envs``...).
     """
     on_gpu = jax.default_backend() == "gpu"
