@@ -20,7 +20,7 @@ on one worker): load this module as a pytest plugin with a directory, and each w
 writes its numbers there; ``--merge`` then prints the table of them all (the wall
 column is then worker time, two workers sharing the two cores):
 
-    PYTEST_ADDOPTS="-p benchmarks.compile_profile --compile-profile-dir prof" bash .ci/run
+    PYTEST_ADDOPTS="-p benchmarks.compile_profile --compile-profile-dir=prof" bash .ci/run
     python benchmarks/compile_profile.py --merge prof --out profile.json
 
 Point ``MJX_DEX_COMPILATION_CACHE`` at an empty directory to measure a cold cache.
@@ -122,6 +122,14 @@ def pytest_addoption(parser):
 
 def pytest_configure(config):
     directory = config.getoption("--compile-profile-dir")
+    if directory is not None and config.inipath is None:
+        import pytest
+
+        # `--compile-profile-dir DIR` in PYTEST_ADDOPTS: pytest takes DIR for a path to test
+        # while it looks for its rootdir, and with DIR outside the repository it finds no
+        # pyproject.toml, so the profile would measure a suite without `--dist loadgroup`
+        raise pytest.UsageError(f"--compile-profile-dir: pytest found no configuration file (rootdir {config.rootpath}), so the run "
+                                "would not be the suite's own; write the option as --compile-profile-dir=DIR")  # fmt: skip
     under_xdist = bool(getattr(config.option, "numprocesses", None))
     if directory is None or (under_xdist and not hasattr(config, "workerinput")):
         return  # the xdist controller runs no test: only its workers listen
@@ -147,17 +155,21 @@ class _WorkerProfile(CompileProfile):
 
 def merge(directory: str) -> dict:
     """The profiles the workers wrote to ``directory``, as one (files are disjoint
-    as each file runs on one worker; ``pytest_s`` is the longest worker's session)."""
-    merged, pytest_s = CompileProfile(listen=False), 0.0
+    as each file runs on one worker; ``pytest_s`` is the longest worker's session).
+    ``split_files`` names the test files whose tests ran on more than one worker: their
+    module fixtures were built on each, so their rows are not the suite's as CI runs it."""
+    merged, pytest_s, workers_of = CompileProfile(listen=False), 0.0, collections.defaultdict(list)
     for name in sorted(os.listdir(directory)):
         with open(os.path.join(directory, name)) as f:
             worker = json.load(f)
         pytest_s = max(pytest_s, worker["pytest_s"])
         for key, counts in worker["files"].items():
             merged.files[key].update(counts)
+            if counts.get("tests"):
+                workers_of[key].append(name)
         for key, counts in worker["programs"].items():
             merged.programs[key].update(counts)
-    return merged.raw(pytest_s)
+    return {**merged.raw(pytest_s), "split_files": sorted(key for key, names in workers_of.items() if len(names) > 1)}
 
 
 def main(argv=None) -> int:
@@ -175,6 +187,8 @@ def main(argv=None) -> int:
         code = pytest.main(["-n", "0", "-q", "-p", "no:cacheprovider", *pytest_args], plugins=[profile])
         raw = profile.raw(time.perf_counter() - start)
     print(table(raw["files"], raw["programs"], raw["pytest_s"]))
+    if raw.get("split_files"):
+        print(f"\nwarning: these files ran on more than one worker: {', '.join(raw['split_files'])}", file=sys.stderr)
     with open(args.out, "w") as f:
         json.dump(raw, f, indent=2)
     return int(code)

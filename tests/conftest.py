@@ -1,4 +1,5 @@
-"""Shared test setup: JAX's persistent compilation cache outside the repository, and
+"""Shared test setup: JAX's persistent compilation cache outside the repository, the suite's
+XLA:CPU options (tests/xla_options.py), and
 session-scoped compiled objects so that each expensive function compiles once."""
 
 import collections
@@ -6,6 +7,10 @@ import os
 
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
 CACHE_DIR = os.environ.setdefault("MJX_DEX_COMPILATION_CACHE", os.path.expanduser("~/.cache/mjx_dex/jax"))
+if "xla_backend_optimization_level" not in os.environ.get("XLA_FLAGS", ""):
+    from xla_options import TEST_XLA_FLAGS
+
+    os.environ["XLA_FLAGS"] = f"{os.environ.get('XLA_FLAGS', '')} {TEST_XLA_FLAGS}".strip()
 
 import jax  # noqa: E402
 import pytest  # noqa: E402

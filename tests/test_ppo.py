@@ -7,6 +7,7 @@ import pytest
 
 from mjx_dex.agents.ppo import PPO, PPOConfig, train
 from toy_tasks import PointReach
+from xla_options import AS_USERS_COMPILE
 
 EPISODE_LENGTH = 20
 CONFIG = PPOConfig(
@@ -93,7 +94,8 @@ def test_each_update_starts_at_ratio_one_while_the_observation_statistics_change
         num_envs=8, unroll_length=8, num_iterations=3, num_minibatches=1, num_epochs=1,
         policy_hidden_sizes=(16,), value_hidden_sizes=(16,),
     )  # fmt: skip
-    final_state, metrics = jax.jit(lambda key: train(config, PointReach(), key, EPISODE_LENGTH))(jax.random.PRNGKey(5))
+    program = jax.jit(lambda key: train(config, PointReach(), key, EPISODE_LENGTH), compiler_options=AS_USERS_COMPILE)
+    final_state, metrics = program(jax.random.PRNGKey(5))
     assert float(final_state.obs_stats.count) == config.num_iterations * config.env_steps_per_iteration
     np.testing.assert_array_equal(metrics["loss/approx_kl"], 0.0)
     np.testing.assert_array_equal(metrics["loss/clip_fraction"], 0.0)
