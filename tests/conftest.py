@@ -23,21 +23,21 @@ jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
 
 
 COLD_FILE_SECONDS = {
-    "test_runs.py": 455, "test_needle_experiment.py": 335, "test_pirl.py": 326, "test_marl.py": 291,
-    "test_benchmark_suite.py": 276, "test_kinesthetic_experiment.py": 227, "test_grasp_algos.py": 210, "test_gym.py": 201,
-    "test_eval.py": 184, "test_hand_tasks.py": 184, "test_brax_compat.py": 165, "test_notebooks.py": 147,
-    "test_needle.py": 146, "test_space_grasp.py": 105, "test_wrappers.py": 81, "test_prosthetic_grasp.py": 77,
-    "test_packaging.py": 71, "test_properties.py": 64, "test_reproduce.py": 42, "test_kinesthetic_task.py": 40,
-    "test_ppo.py": 35, "test_render.py": 34, "test_multi_critic.py": 33, "test_multi_device.py": 31,
-    "test_ppo_reference.py": 18, "test_sac.py": 15, "test_kinesthetic_model.py": 12, "test_pca.py": 8, "test_vision.py": 5,
-    "test_acting.py": 4, "test_math.py": 4, "test_normalization.py": 4, "test_compile_profile.py": 4, "test_dqn.py": 4,
-    "test_replay.py": 4, "test_bc.py": 3, "test_ppo_losses.py": 2, "test_demos.py": 1, "test_hand_model.py": 1,
-    "test_reward_scale.py": 1, "test_updates.py": 1, "test_config.py": 1, "test_contacts.py": 1, "test_gae.py": 1,
-    "test_registry.py": 1, "test_suite_split.py": 1,
+    "test_benchmark_suite.py": 371, "test_needle_experiment.py": 367, "test_pirl.py": 362, "test_marl.py": 298,
+    "test_kinesthetic_experiment.py": 256, "test_brax_compat.py": 212, "test_runs.py": 206,
+    "test_grasp_algos.py": 201, "test_eval.py": 163, "test_gym.py": 152, "test_needle.py": 133,
+    "test_notebooks.py": 112, "test_hand_tasks.py": 106, "test_prosthetic_grasp.py": 81, "test_space_grasp.py": 77,
+    "test_wrappers.py": 55, "test_properties.py": 51, "test_packaging.py": 50, "test_ppo.py": 41,
+    "test_kinesthetic_task.py": 31, "test_render.py": 29, "test_multi_critic.py": 29, "test_reproduce.py": 25,
+    "test_ppo_reference.py": 23, "test_multi_device.py": 22, "test_sac.py": 20, "test_dqn.py": 12, "test_pca.py": 10,
+    "test_kinesthetic_model.py": 10, "test_acting.py": 7, "test_bc.py": 6, "test_replay.py": 5, "test_vision.py": 4,
+    "test_normalization.py": 4, "test_ppo_losses.py": 3, "test_math.py": 2, "test_hand_model.py": 1,
+    "test_reward_scale.py": 1, "test_demos.py": 1, "test_contacts.py": 1, "test_gae.py": 1, "test_updates.py": 1,
+    "test_registry.py": 1, "test_config.py": 1, "test_suite_split.py": 1,
 }  # fmt: skip
 """Seconds of one worker per test file with an empty compilation cache, on a 2-core CI machine
-(compile profile of main 9d22c1a, file by file, docs/performance.md): the weights of the split
-between workers. A file not listed weighs 1 s per test."""
+(compile profile of main a18c701, docs/performance.md): the weights of the split between
+workers. A file not listed weighs 1 s per test."""
 
 
 def worker_of_file(weights: dict[str, float], workers: int) -> dict[str, int]:
