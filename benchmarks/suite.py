@@ -25,7 +25,13 @@ warm-up:
   both, and their ratio. Brax's figure is its ``training/sps`` of the last of
   ``--brax-epochs`` epochs of ``--iterations`` training steps, evaluations off: on jax
   0.10 and 0.11 Brax compiles its epoch twice (the second epoch's inputs arrive
-  sharded unlike the first's), so the first two epochs include compilation.
+  sharded unlike the first's), so the first two epochs include compilation. Starts:
+  ``first_iteration_s`` is ours (building the agent to the end of its first iteration),
+  ``brax_first_epoch_s`` runs from the call of ``ppo.train`` to the end of its first epoch
+  (``--iterations`` training steps), and ``brax_first_iteration_s`` is that less the
+  epoch's other training steps at the last epoch's rate: Brax's start to the end of its
+  first training step. Ours runs first in the process, so Brax finds MuJoCo loaded but none
+  of its programs compiled (a fresh persistent cache per row).
 
 Every row records its date and ``--source`` (default: ``git describe`` of the checkout), and
 the markdown lists, for a task whose rows mix measurements, which rows each gave.
@@ -65,7 +71,8 @@ ROW_FIELDS = {
     "task": ("env_steps_per_second",),
     "train": ("env_steps_per_second", "gradient_steps_per_second", "env_steps_per_iteration", "gradient_steps_per_iteration",
               "first_iteration_s"),
-    "brax_ppo": ("env_steps_per_second", "brax_env_steps_per_second", "ours_over_brax"),
+    "brax_ppo": ("env_steps_per_second", "brax_env_steps_per_second", "ours_over_brax", "first_iteration_s",
+                 "brax_first_epoch_s", "brax_first_iteration_s"),
 }  # fmt: skip
 """The figures an ``ok`` row of each kind holds, beside ``peak_memory_bytes`` and ``memory_source``."""
 
@@ -141,7 +148,14 @@ def measure_brax_ppo(spec: dict, task) -> dict:
     brax_compat.patch_jax()
     env_steps_per_training_step = config.num_envs * config.unroll_length
     epochs = spec["brax_epochs"]  # num_evals = epochs + 1: progress_fn after each epoch
-    sps = []
+    sps, epoch_ends_s = [], []
+
+    def progress(step, metrics):
+        if "training/sps" in metrics:
+            sps.append(float(metrics["training/sps"]))
+            epoch_ends_s.append(time.perf_counter() - start)
+
+    start = time.perf_counter()
     brax_train.train(
         environment=task, wrap_env_fn=brax_compat.wrap_env_fn, episode_length=task.config.episode_length,
         num_timesteps=epochs * spec["iterations"] * env_steps_per_training_step, num_envs=config.num_envs,
@@ -156,10 +170,14 @@ def measure_brax_ppo(spec: dict, task) -> dict:
             policy_hidden_layer_sizes=config.policy_hidden_sizes, value_hidden_layer_sizes=config.value_hidden_sizes,
             activation=getattr(linen, config.activation),
         ),
-        progress_fn=lambda step, metrics: sps.append(float(metrics["training/sps"])) if "training/sps" in metrics else None,
+        progress_fn=progress,
     )  # fmt: skip
+    steady_training_step_s = env_steps_per_training_step / sps[-1]
     return {"env_steps_per_second": ours["env_steps_per_second"], "brax_env_steps_per_second": sps[-1],
-            "ours_over_brax": ours["env_steps_per_second"] / sps[-1], "brax_env_steps_per_second_per_epoch": sps}  # fmt: skip
+            "ours_over_brax": ours["env_steps_per_second"] / sps[-1], "brax_env_steps_per_second_per_epoch": sps,
+            "first_iteration_s": ours["first_iteration_s"], "brax_first_epoch_s": epoch_ends_s[0],
+            "brax_epoch_ends_s": epoch_ends_s,
+            "brax_first_iteration_s": epoch_ends_s[0] - (spec["iterations"] - 1) * steady_training_step_s}  # fmt: skip
 
 
 def run_child(spec: dict) -> dict:
@@ -372,14 +390,17 @@ def markdown(environment: dict, rows: list[dict]) -> str:
         lines += provenance_lines(task_rows)
         brax = [r for r in task_rows if r["kind"] == "brax_ppo"]
         if brax:
-            lines += ["", "| PPO vs Brax ppo.train (one process) | envs | ours env steps/s | Brax env steps/s | ours / Brax |",
-                      "| --- | ---: | ---: | ---: | ---: |"]  # fmt: skip
+            lines += ["", "| PPO vs Brax ppo.train (one process) | envs | ours env steps/s | Brax env steps/s | ours / Brax "
+                      "| ours first iteration s | Brax first iteration s (first epoch s) |",
+                      "| --- | ---: | ---: | ---: | ---: | ---: | ---: |"]  # fmt: skip
             for r in brax:
-                if r["status"] == "ok":
-                    lines.append(f"| same hyper-parameters | {r['num_envs']} | {r['env_steps_per_second']:,.0f} | "
-                                 f"{r['brax_env_steps_per_second']:,.0f} | {r['ours_over_brax']:.3f} |")  # fmt: skip
-                else:
-                    lines.append(f"| {r['status']}: {r.get('reason', '')} | {r['num_envs']} | - | - | - |")
+                if r["status"] != "ok":
+                    lines.append(f"| {r['status']}: {r.get('reason', '')} | {r['num_envs']} | - | - | - | - | - |")
+                    continue
+                ours_start = f"{r['first_iteration_s']:.1f}" if "first_iteration_s" in r else "-"
+                brax_start = f"{r['brax_first_iteration_s']:.1f} ({r['brax_first_epoch_s']:.1f})" if "brax_first_epoch_s" in r else "-"
+                lines.append(f"| same hyper-parameters | {r['num_envs']} | {r['env_steps_per_second']:,.0f} | "
+                             f"{r['brax_env_steps_per_second']:,.0f} | {r['ours_over_brax']:.3f} | {ours_start} | {brax_start} |")  # fmt: skip
         lines.append("")
     return "\n".join(lines)
 
