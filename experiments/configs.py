@@ -162,15 +162,27 @@ def hand_block_fast() -> Experiment:
 
 
 def marl_vs_single():
-    """tams2018inhand: multi-critic (ext, hand, unc) vs single critic on the composite vs plain PPO, hand_block and hand_egg."""
+    """tams2018inhand: multi-critic (ext, hand, unc) vs single critic on the composite vs plain PPO, hand_block and hand_egg.
+
+    The PPO settings are ``hand_block_fast``'s (the best the project knows for the hand) at a
+    budget from its measured curve (docs/results/marl_vs_single/calibration_h200_2026-12-25/:
+    PPO passes 0.5 success on hand_block at 26-31M env steps a seed, hand_egg 0.9 at 21M):
+    300 iterations of 16384 x 8 = 39.3M env steps a seed. 6 paired seeds of the curious arms,
+    3 of ppo, in runs of 2 seeds (one 10-minute GPU call each, about 430 s on one H200 for
+    ppo). The reward statistics forget at 0.99 per iteration (about 100 of the 300), so the
+    first iterations' returns, when the untrained hand drops the object, do not set the
+    streams' scale for the whole run.
+    """
     from mjx_dex.experiments.comparison import ComparisonExperiment
 
     return ComparisonExperiment(
         name="marl_vs_single",
         tasks=("hand_block", "hand_egg"),
         agents=("multi_critic", "single_composite", "ppo"),
-        agent=PPOConfig(num_envs=1024, unroll_length=16, num_iterations=60, num_minibatches=8, num_epochs=4, num_eval_envs=64),
-        run=RunConfig(num_seeds=3, eval_every=20, checkpoint_every=20),
+        agent=dataclasses.replace(hand_block_fast().agent, num_iterations=300, reward_statistics_decay=0.99),
+        run=RunConfig(num_seeds=2, eval_every=20, checkpoint_every=50, filmstrip=False),
+        seeds=6,
+        ppo_seeds=3,
     )
 
 

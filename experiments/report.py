@@ -48,6 +48,15 @@ def mean_and_ci95(values) -> tuple[float, float]:
     return float(values.mean()), float(half_width)
 
 
+def paired_difference(a: dict[int, float], b: dict[int, float]) -> dict:
+    """Seed by seed ``a[s] - b[s]`` over the seeds both hold: ``seeds``, ``differences``, their
+    ``mean`` and the half-width ``ci`` of its 95% paired-t interval (nan for fewer than 2)."""
+    seeds = sorted(set(a) & set(b))
+    differences = [a[s] - b[s] for s in seeds]
+    mean, ci = mean_and_ci95(differences) if seeds else (float("nan"), float("nan"))
+    return {"seeds": seeds, "differences": differences, "mean": mean, "ci": ci}
+
+
 def per_seed_rate(rows: list[dict], succeeded_key: str, drawn_key: str) -> np.ndarray:
     """Per seed (rows sorted by seed), ``rows[succeeded_key] / rows[drawn_key]``: the success
     rate of the episodes that drew a category (nan for a seed where none did)."""

@@ -122,10 +122,12 @@ def same_training(saved_config: dict, config) -> bool:
 
 
 def eval_keys(config, iteration: int) -> jax.Array:
-    """Evaluation keys of each seed at ``iteration`` (a function of the config, so resumes repeat them)."""
-    base = jax.random.PRNGKey(config.run.seed + 1_000_003)
+    """Evaluation keys of each seed at ``iteration``: a function of the seed itself (``run.seed + i``)
+    and the iteration, so resumes repeat them and seed s meets the same episodes in every run
+    that trains it, whichever batch it is in (the pairing of a comparison across calls)."""
+    base = jax.random.PRNGKey(1_000_003)
     return jax.vmap(lambda k: jax.random.fold_in(k, iteration))(
-        jnp.stack([jax.random.fold_in(base, i) for i in range(config.run.num_seeds)])
+        jnp.stack([jax.random.fold_in(base, config.run.seed + i) for i in range(config.run.num_seeds)])
     )
 
 
@@ -248,11 +250,12 @@ def _truncate_csv(path: str, last_iteration: int) -> None:
     _append_csv(path, rows)
 
 
-def _per_seed_rows(iteration: int, env_steps: int, metrics: dict) -> list[dict]:
+def _per_seed_rows(iteration: int, env_steps: int, metrics: dict, first_seed: int) -> list[dict]:
+    """One CSV row per seed of the batch; its ``seed`` is the seed itself, ``first_seed`` + index."""
     host = jax.device_get(metrics)
     num_seeds = len(next(iter(host.values())))
     return [
-        {"iteration": iteration, "env_steps": env_steps, "seed": s, **{k: float(v[s]) for k, v in sorted(host.items())}}
+        {"iteration": iteration, "env_steps": env_steps, "seed": first_seed + s, **{k: float(v[s]) for k, v in sorted(host.items())}}
         for s in range(num_seeds)
     ]
 
@@ -356,7 +359,7 @@ def run(config, resume: str | None = None, run_dir: str | None = None) -> str:
     steps_per_iteration = config.agent.env_steps_per_iteration * config.run.num_seeds
 
     def log(csv_name: str, iteration: int, metrics: dict) -> dict:
-        rows = _per_seed_rows(iteration, iteration * config.agent.env_steps_per_iteration, metrics)
+        rows = _per_seed_rows(iteration, iteration * config.agent.env_steps_per_iteration, metrics, config.run.seed)
         _append_csv(os.path.join(run_dir, csv_name), rows)
         means = {k: float(np.mean([r[k] for r in rows])) for k in metrics}
         for k, v in means.items():

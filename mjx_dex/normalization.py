@@ -20,6 +20,18 @@ def init_statistics(example_obs) -> RunningStatistics:
     return RunningStatistics(jnp.zeros((), jnp.float32), zeros, zeros)
 
 
+def decay_statistics(stats: RunningStatistics, factor: float) -> RunningStatistics:
+    """The statistics with the weight of every sample so far multiplied by ``factor`` (in (0, 1]).
+
+    Count and squared deviations shrink together, so mean and variance are unchanged until
+    the next batch, which then weighs 1 / factor times more than it would have: folded once
+    per update, a sample k updates old weighs ``factor**k`` (memory about 1 / (1 - factor)
+    updates). ``factor`` 1 returns ``stats`` itself (not a multiplication by 1)."""
+    if factor == 1.0:
+        return stats
+    return RunningStatistics(stats.count * factor, stats.mean, jax.tree.map(lambda s: s * factor, stats.sum_squared_deviations))
+
+
 def update_statistics(stats: RunningStatistics, batch, batch_ndim: int) -> RunningStatistics:
     """Folds a batch (``batch_ndim`` leading axes of samples) into the statistics.
 

@@ -226,3 +226,49 @@ def test_a_diverged_transition_is_no_target_of_the_dynamics_model_and_earns_no_c
     curiosity = CuriosityState(params, None, jnp.zeros(4), normalization.init_statistics(jnp.zeros(())))
     r_unc, _, _ = agent._curiosity_rewards(curiosity, stats, rollout, weight.reshape(2, 4))
     assert float(r_unc[0, 2]) == 0.0 and float(r_unc[1, 2]) == 0.0 and bool(jnp.all(r_unc[weight.reshape(2, 4) > 0] != 0))
+
+
+def test_the_two_curious_arms_weigh_every_stream_alike_on_a_hand_made_rollout(monkeypatch):
+    """Issue 42: multi_critic and single_composite see the same normalised streams (the same
+    statistics, forgetting included) and, with critics that agree (V_single = sum_h b_h V_h),
+    compute the same advantage: their effective stream weights are both b_c / sigma_c."""
+    from mjx_dex.agents import reward_scale
+
+    beta = (1.0, 0.05, 0.1)
+    base = PPOConfig(num_envs=2, unroll_length=4, num_minibatches=1, policy_hidden_sizes=(8,), value_hidden_sizes=(8,),
+                     dynamics_hidden_sizes=(8,), reward_statistics_decay=0.9)  # fmt: skip
+    arms = {v: PPO(agent_variant(base, v, beta), PointReach(), EPISODE_LENGTH) for v in ("multi_critic", "single_composite")}
+    monkeypatch.setattr(arms["multi_critic"], "values", lambda params, stats, obs: obs["privileged_state"])
+    monkeypatch.setattr(arms["single_composite"], "values",
+                        lambda params, stats, obs: obs["privileged_state"] @ jnp.array(beta)[:, None])  # fmt: skip
+    rng = np.random.default_rng(1)
+    ends = jnp.array([[0, 0], [1, 0], [0, 0], [0, 1]], jnp.float32)
+    weights = jnp.ones((4, 2)).at[2, 1].set(0.0)  # one diverged step
+    scales = {name: reward_scale.init(2, 2) for name in arms}
+    for _ in range(2):  # two iterations: the second uses the statistics the first left, decayed
+        components = jnp.asarray(rng.normal(size=(4, 2, 3)) * [100.0, 1.0, 0.1], jnp.float32)  # ext, hand, unc
+        values = jnp.asarray(rng.normal(size=(4, 2, 3)), jnp.float32)
+        rollout = Transition(
+            obs={"privileged_state": values}, next_obs={"privileged_state": values + 0.5}, action=None, reward=None,
+            task_rewards=None, termination=ends, episode_end=ends, metrics=None, extras=None,
+        )  # fmt: skip
+        last = {"privileged_state": jnp.asarray(rng.normal(size=(2, 3)), jnp.float32)}
+        combined, normalised = {}, {}
+        for name, agent in arms.items():
+            heads, normalised[name], scales[name] = agent.head_rewards(scales[name], components, ends, weights)
+            advantages, _ = agent.advantages(None, None, rollout, last, heads, weights)
+            combined[name], _ = agent.combine_advantages(advantages, weights)
+        np.testing.assert_allclose(normalised["multi_critic"], normalised["single_composite"], rtol=1e-6)
+        np.testing.assert_allclose(normalised["multi_critic"][..., 2], components[..., 2])  # r_unc: the curiosity's own
+        assert np.std(np.asarray(normalised["multi_critic"][..., 0])) < 10.0  # r_ext brought near unit scale
+        np.testing.assert_allclose(combined["multi_critic"], combined["single_composite"], rtol=1e-5, atol=1e-5)
+    np.testing.assert_allclose(scales["multi_critic"].return_stats.count, scales["single_composite"].return_stats.count)
+
+
+def test_eq5_combines_the_head_advantages_linearly_by_hand():
+    agent = PPO(agent_variant(PPOConfig(num_envs=1, unroll_length=2, num_minibatches=1), "multi_critic", (1.0, 0.05, 0.1)),
+                PointReach(), EPISODE_LENGTH)  # fmt: skip
+    advantages = jnp.array([[[1.0, 2.0, 3.0]], [[4.0, 5.0, 6.0]]])  # (time, envs, heads)
+    combined, _ = agent.combine_advantages(advantages, jnp.ones((2, 1)))
+    # 1 + 0.05 * 2 + 0.1 * 3 = 1.4; 4 + 0.05 * 5 + 0.1 * 6 = 4.85 (no per-head standardisation)
+    np.testing.assert_allclose(np.asarray(combined)[:, 0], [1.4, 4.85], rtol=1e-6)

@@ -11,7 +11,9 @@ beta combination); plain PPO reproduced the old numbers within the tolerance, an
 single composite critic differed only in float rounding (at most 2e-7 absolute, in
 the near-zero ``curiosity/r_unc_mean``) once the losses took transition weights. The comparison allows 1e-5 relative error, for other CPUs' float
 rounding; a change in what is computed (another key split, another op order in a
-loss) moves these numbers far more. Re-record after a deliberate change with
+loss) moves these numbers far more. Since issue 42 made the linear eq. (5) combination the
+default, the multi-critic run's config names ``normalize_head_advantages=True``, the setting it
+was recorded with. Re-record after a deliberate change with
 ``python tests/test_ppo_reference.py``.
 """
 

@@ -3,6 +3,7 @@
 import jax.numpy as jnp
 import numpy as np
 
+from mjx_dex import normalization
 from mjx_dex.agents import reward_scale
 
 
@@ -24,3 +25,28 @@ def test_returns_of_zero_weight_stay_out_of_the_statistics():
                                                jnp.array([1.0]), jnp.array([1.0]))  # fmt: skip
     assert float(state.return_stats.count) == 2.0
     np.testing.assert_allclose(np.asarray(scaled).ravel(), [1.0, 2.0, 3.0], rtol=1e-6)
+
+
+def test_decay_lets_the_statistics_forget_earlier_returns_by_hand():
+    # statistics of two earlier returns, 1 and 3 (count 2, mean 2, squared deviations 2), then a batch
+    # of returns 4, 4 (one env, discount 1, no episode end, rewards 4 then 0)
+    earlier = reward_scale.RewardScaleState(
+        jnp.zeros((1, 1)),
+        normalization.RunningStatistics(jnp.array(2.0), jnp.array([2.0]), jnp.array([2.0])),
+    )
+    rewards, ends, weights = jnp.array([4.0, 0.0]).reshape(2, 1, 1), jnp.zeros((2, 1)), jnp.ones((2, 1))
+    one, episodic = jnp.array([1.0]), jnp.array([1.0])
+    scaled_never, never = reward_scale.scale_rewards(earlier, rewards, ends, weights, one, episodic)
+    scaled_half, half = reward_scale.scale_rewards(earlier, rewards, ends, weights, one, episodic, decay=0.5)
+    # never forget: 4 samples, mean 3, squared deviations 2 + 0 + 2^2 * 2 * 2 / 4 = 6, variance 1.5
+    np.testing.assert_allclose([float(never.return_stats.count), float(never.return_stats.mean[0])], [4.0, 3.0])
+    np.testing.assert_allclose(float(scaled_never[0, 0, 0]), 4.0 / np.sqrt(1.5), rtol=1e-6)
+    # decay 0.5: the earlier two weigh one sample (mean 2, squared deviations 1); with the batch
+    # count 3, mean 2 + 2 * 2 / 3, squared deviations 1 + 2^2 * 1 * 2 / 3 = 11/3, variance 11/9
+    np.testing.assert_allclose([float(half.return_stats.count), float(half.return_stats.mean[0])], [3.0, 10.0 / 3.0], rtol=1e-6)
+    np.testing.assert_allclose(float(scaled_half[0, 0, 0]), 4.0 / np.sqrt(11.0 / 9.0), rtol=1e-6)
+
+
+def test_decay_one_leaves_the_statistics_as_they_are():
+    stats = normalization.RunningStatistics(jnp.array(2.0), jnp.array([2.0]), jnp.array([2.0]))
+    assert normalization.decay_statistics(stats, 1.0) is stats

@@ -40,11 +40,13 @@ class Curiosity:
     """Dynamics model, its optimiser and the r_unc normalisation (module docstring)."""
 
     def __init__(self, hidden_sizes, state_size: int, activation: str, learning_rate: float, max_grad_norm: float,
-                 discount: float):  # fmt: skip
+                 discount: float, statistics_decay: float = 1.0):  # fmt: skip
         self.net = GaussianDynamics(hidden_sizes, state_size, activation)
         self.optimizer = optax.chain(optax.clip_by_global_norm(max_grad_norm), optax.adam(learning_rate))
         self.discount = discount
         """Discount of the (centred) intrinsic return whose running std normalises r_unc."""
+        self.statistics_decay = statistics_decay
+        """Weight factor per call of the returns already in the statistics (``normalization.decay_statistics``; 1: never forget)."""
 
     def init(self, key: jax.Array, example_state: jax.Array, action_size: int, num_envs: int) -> CuriosityState:
         params = self.net.init(key, example_state, jnp.zeros(action_size))
@@ -76,7 +78,8 @@ class Curiosity:
             return running, running
 
         running_return, returns = jax.lax.scan(discounted, curiosity.running_return, centred)
-        return_stats = normalization.update_statistics(curiosity.return_stats, returns, batch_ndim=2)
+        return_stats = normalization.decay_statistics(curiosity.return_stats, self.statistics_decay)
+        return_stats = normalization.update_statistics(return_stats, returns, batch_ndim=2)
         variance = return_stats.sum_squared_deviations / jnp.maximum(return_stats.count, 1.0)
         normalised = centred / jnp.sqrt(variance + 1e-8)
         return normalised, curiosity.replace(running_return=running_return, return_stats=return_stats)

@@ -126,9 +126,15 @@ class PPOConfig:
     """Divide each reward component other than "unc" (already normalised by the curiosity)
     by the running std of its own discounted return before beta weighs it
     (``mjx_dex.agents.reward_scale``), so that beta sets the streams' weights."""
-    normalize_head_advantages: bool = True
+    reward_statistics_decay: float = 1.0
+    """Weight factor per iteration of the returns already in the statistics that normalise
+    the reward components (``normalize_reward_components``) and r_unc (the curiosity): 1
+    never forgets, d < 1 remembers about 1 / (1 - d) iterations (``agents.reward_scale``)."""
+    normalize_head_advantages: bool = False
     """With ``multi_critic``: standardise each head's advantage over the iteration's batch
-    before the beta combination, A = sum_h beta_h (A_h - mean A_h) / std A_h (docs/agents/ppo.md)."""
+    before the beta combination, A = sum_h beta_h (A_h - mean A_h) / std A_h (docs/agents/ppo.md).
+    Off (the default), A = sum_h beta_h A_h, the linear combination of [tams2018inhand] eq. (5),
+    which is the single composite critic's advantage whenever sum_h beta_h V_h is its value."""
     # curiosity (used when "unc" is a reward component)
     curiosity_obs_key: str = "state"
     """Observation whose change the dynamics model predicts."""
@@ -178,6 +184,8 @@ class PPOConfig:
                 f"needs one value per reward component {components}, got {values}",
             )
         check(all(0.0 <= d <= 1.0 for d in self.component_discounts), "component_discounts", "must be in [0, 1]")
+        check(0.0 < self.reward_statistics_decay <= 1.0, "reward_statistics_decay",
+              f"must be in (0, 1], got {self.reward_statistics_decay}")  # fmt: skip
         check(0.0 <= self.curiosity_discount <= 1.0, "curiosity_discount", f"must be in [0, 1], got {self.curiosity_discount}")
         check(self.dynamics_learning_rate > 0, "dynamics_learning_rate", f"must be > 0, got {self.dynamics_learning_rate}")
         for name in ("policy_hidden_sizes", "value_hidden_sizes", "dynamics_hidden_sizes"):
@@ -288,7 +296,7 @@ class PPO:
         if config.curiosity:
             self.curiosity = Curiosity(
                 config.dynamics_hidden_sizes, sizes[config.curiosity_obs_key][-1], config.activation,
-                config.dynamics_learning_rate, config.max_grad_norm, config.curiosity_discount,
+                config.dynamics_learning_rate, config.max_grad_norm, config.curiosity_discount, config.reward_statistics_decay,
             )  # fmt: skip
 
     # -- networks -----------------------------------------------------------------
@@ -483,16 +491,7 @@ class PPO:
                 "curiosity/nll_mean": jnp.mean(jnp.where(jnp.isfinite(raw_unc), raw_unc, 0.0)),
                 "train/nonfinite_curiosity": jnp.sum(~jnp.isfinite(raw_unc)).astype(jnp.float32),
             })  # fmt: skip
-        scale = ts.reward_scale
-        if cfg.normalize_reward_components:
-            streams = self._scaled_streams
-            scaled, scale = scaling.scale_rewards(scale, component_rewards[..., streams], rollout.episode_end, weights,
-                                                  self._stream_discounts, self._stream_episodic)  # fmt: skip
-            component_rewards = component_rewards.at[..., streams].set(scaled)
-        if cfg.multi_critic:
-            head_rewards = component_rewards
-        else:
-            head_rewards = jnp.sum(component_rewards * self._component_coefficients, axis=-1, keepdims=True)
+        head_rewards, component_rewards, scale = self.head_rewards(ts.reward_scale, component_rewards, rollout.episode_end, weights)
         advantages, value_targets = self.advantages(ts.params, obs_stats, rollout, env_state.obs, head_rewards, weights)
         advantage, advantage_metrics = self.combine_advantages(advantages, weights)
         metrics.update(advantage_metrics)
@@ -549,6 +548,21 @@ class PPO:
             next_obs_stats = normalization.update_statistics(obs_stats, encoded, batch_ndim=2)
         new_state = TrainState(params, opt_state, next_obs_stats, env_state, rng, ts.iteration + 1, curiosity, scale)
         return new_state, metrics
+
+    def head_rewards(self, scale, component_rewards, episode_ends, weights):
+        """What each value head learns from: the components (time, envs, components), those
+        but "unc" divided by their returns' running std with ``normalize_reward_components``,
+        one column each with ``multi_critic``, else the one column sum_c beta_c r_c. Returns
+        (head rewards, normalised components, updated scale state)."""
+        cfg = self.config
+        if cfg.normalize_reward_components:
+            streams = self._scaled_streams
+            scaled, scale = scaling.scale_rewards(scale, component_rewards[..., streams], episode_ends, weights,
+                                                  self._stream_discounts, self._stream_episodic, cfg.reward_statistics_decay)  # fmt: skip
+            component_rewards = component_rewards.at[..., streams].set(scaled)
+        if cfg.multi_critic:
+            return component_rewards, component_rewards, scale
+        return jnp.sum(component_rewards * self._component_coefficients, axis=-1, keepdims=True), component_rewards, scale
 
     def combine_advantages(self, advantages: jax.Array, weights: jax.Array) -> tuple[jax.Array, dict]:
         """The policy's advantage A = sum_h beta_h A~_h of the per-head advantages (time, envs,
