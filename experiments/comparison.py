@@ -151,6 +151,10 @@ class ComparisonExperiment:
         runs_only = (*(f"{self.tasks[0]}/{a}" for a in self.agents), *(f"{t}/{self.agents[0]}" for t in self.tasks[1:]))
         return dataclasses.replace(small, seeds=small.run.num_seeds, ppo_seeds=small.run.num_seeds, runs_only=runs_only)
 
+    def finished(self, comparison_dir: str) -> bool:
+        """Whether every run of ``runs()`` holds its final evaluation in ``comparison_dir``."""
+        return all(runner.holds_final_evaluation(run_dir_of(comparison_dir, e), e) for e in self.runs())
+
     def runs(self) -> list[Experiment]:
         """One Experiment per name of ``run_names()``; ppo's task reward weights hand by b2 as well."""
         experiments = []

@@ -122,6 +122,8 @@ def run_one(name: str, config, experiment_dir: str) -> bool:
     os.makedirs(experiment_dir, exist_ok=True)
     start = time.perf_counter()
     RUNNERS[type(config)](config, resume=experiment_dir)
+    if callable(getattr(config, "finished", None)):  # the experiment can tell (a comparison stops before a run it cannot fit)
+        return config.finished(experiment_dir)
     # an experiment returns early only when its time is up: one that returned before the
     # limit finished every run (one that finished just at the limit is confirmed next time)
     return config.run.stop_after_s <= 0 or time.perf_counter() - start < config.run.stop_after_s
@@ -266,6 +268,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f"packed {args.out} into {args.pack}: {size / 2**20:.2f} MiB")
             return 0
         if args.merge:
+            if not os.path.isfile(args.merge) or not tarfile.is_tarfile(args.merge):
+                raise ValueError(f"--merge: {args.merge} is not a pack (a tar.gz written by --pack)")
             print(f"merged {args.merge} into {args.out}: {merge(args.merge, args.out)}")
             return 0
         config = ReproduceConfig(out=args.out, only=tuple(n for n in args.only.split(",") if n),

@@ -19,6 +19,15 @@ def test_the_plan_follows_the_priority_order_and_refuses_unknown_names(capsys):
     assert len(error) == 1 and error[0].startswith("error: --only: unknown experiment 'hand_block_slow'")
 
 
+def test_merging_a_file_that_is_not_a_pack_names_it_in_one_error_line(tmp_path, capsys):
+    not_a_pack = tmp_path / "notes.txt"
+    not_a_pack.write_text("not a tar file")
+    for path in (not_a_pack, tmp_path / "missing.tgz"):
+        assert reproduce.main(["--merge", str(path), "--out", str(tmp_path / "out")]) == 2
+        error = capsys.readouterr().err.strip().splitlines()
+        assert error == [f"error: --merge: {path} is not a pack (a tar.gz written by --pack)"]
+
+
 def eval_mtimes(out):
     return {os.path.join(d, "eval.csv"): os.stat(os.path.join(d, "eval.csv")).st_mtime_ns
             for d, _, files in os.walk(out) if "eval.csv" in files}  # fmt: skip
