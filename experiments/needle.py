@@ -134,12 +134,13 @@ def run(config: NeedleExperiment, resume: str | None = None) -> str:
 def training_rows(rows: list[dict], task: NeedleConfig) -> list[dict]:
     """``train.csv`` rows as the paper's training curves, per seed and iteration: ``return/NAME``,
     each reward term's part of the return of the training episodes that ended in the iteration
-    (reward_scales.NAME x ``episode_end/episode/return/NAME``, so the parts add up to the return),
+    (``episode_end/episode/return/NAME``, which ``EpisodeWrapper`` already sums with the term's
+    scale, so the parts add up to the return),
     and their terminations ``success``, ``failure``, ``timeout`` (1 - success - failure, as
     ``with_timeouts``); nan where no episode ended."""
     def row(r):
         success, failure = r["episode_end/success"], r["episode_end/failure"]
-        values = {**{f"return/{k}": w * r[f"episode_end/episode/return/{k}"] for k, w in task.reward_weights.items()},
+        values = {**{f"return/{k}": r[f"episode_end/episode/return/{k}"] for k in task.reward_weights},
                   "success": success, "failure": failure, "timeout": 1.0 - success - failure}  # fmt: skip
         ended = r["train/episodes"] > 0
         return {"iteration": r["iteration"], "env_steps": r["env_steps"], "seed": r["seed"],

@@ -59,6 +59,9 @@ class WrapperConfig:
     """The policy sees the last N values of ``obs[history_key]``, newest first; 1: off."""
     history_key: str = "state"
     """The observation the history is kept of."""
+    staggered_starts: bool = False
+    """Training only: each environment's first episode starts at a uniform step of its time
+    limit, so that the episodes of a batch do not all end together (``wrappers.AutoReset``)."""
 
     def __post_init__(self):
         for f in dataclasses.fields(self):
@@ -77,6 +80,8 @@ class WrapperConfig:
             kwargs["action_ema_eta"] = self.action_ema_eta
         if self.observation_history > 1:
             kwargs["history"] = {self.history_key: self.observation_history}
+        if self.staggered_starts:
+            kwargs["staggered_starts"] = True
         return kwargs
 
 

@@ -249,6 +249,14 @@ class EpisodeWrapper(Wrapper):
         metrics = {**state.metrics, "episode/return": zero, **component_returns, "episode/length": zero}
         return state.replace(info=self._info(state.info, zero, zero, zero, metrics), metrics=metrics)
 
+    def at_step(self, state: State, step: jax.Array) -> State:
+        """``state`` of a fresh episode as if ``step`` of its ``episode_length`` steps had passed
+        (its time-out comes ``episode_length - step`` steps later; ``AutoReset``'s staggered starts)."""
+        steps = jnp.asarray(step, jnp.float32)
+        metrics = {**state.metrics, "episode/length": steps}
+        zero = jnp.zeros((), jnp.float32)
+        return state.replace(info=self._info(state.info, steps, zero, zero, metrics), metrics=metrics)
+
     @staticmethod
     def _info(info, steps, truncation, done, metrics):
         episode_metrics = {"sum_reward": metrics["episode/return"], "length": metrics["episode/length"]}
@@ -285,13 +293,28 @@ class AutoReset(Wrapper):
     step reached (equal to ``obs`` where not done). A learner that reads
     ``info["rewards"]`` thus sees the terminal step's rewards (a drop penalty, say),
     not the fresh episode's zeros.
+
+    With ``staggered_starts`` (around an ``EpisodeWrapper``) the first episode of each
+    environment starts at a uniform step in [0, episode_length) of its time limit, so that
+    the time-outs of a batch reset at once spread over the episode and every training batch
+    sees every part of it (ORBIT's ``init_at_random_ep_len``); only the first episodes are
+    shorter (their returns partial), every later one starts at step 0.
     """
 
     TRANSITION_INFO = ("rewards", "truncation", "episode_done", "episode_metrics")
 
+    def __init__(self, env: Env, staggered_starts: bool = False):
+        super().__init__(env)
+        if staggered_starts and not isinstance(env, EpisodeWrapper):
+            raise ValueError(f"AutoReset: staggered_starts needs an EpisodeWrapper inside, got {type(env).__name__}")
+        self.staggered_starts = staggered_starts
+
     def reset(self, rng: jax.Array) -> State:
         rng, reset_rng = jax.random.split(rng)
         state = self.env.reset(reset_rng)
+        if self.staggered_starts:
+            rng, start_rng = jax.random.split(rng)
+            state = self.env.at_step(state, jax.random.randint(start_rng, (), 0, self.env.episode_length))
         return state.replace(info={**state.info, "autoreset_rng": rng, "final_obs": state.obs})
 
     def step(self, state: State, action: jax.Array) -> State:
@@ -346,7 +369,7 @@ def wrap_task(
     return DivergenceGuard(env)
 
 
-def wrap_for_training(task: Env, episode_length: int, **wrap_task_kwargs) -> Env:
+def wrap_for_training(task: Env, episode_length: int, staggered_starts: bool = False, **wrap_task_kwargs) -> Env:
     """The standard training stack around a single-environment task (module docstring;
-    ``wrap_task_kwargs`` as ``wrap_task``'s)."""
-    return VmapWrapper(AutoReset(EpisodeWrapper(wrap_task(task, **wrap_task_kwargs), episode_length)))
+    ``staggered_starts`` as ``AutoReset``'s, ``wrap_task_kwargs`` as ``wrap_task``'s)."""
+    return VmapWrapper(AutoReset(EpisodeWrapper(wrap_task(task, **wrap_task_kwargs), episode_length), staggered_starts))

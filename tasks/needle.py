@@ -61,7 +61,8 @@ needle's z axis (1), the distances from the end effector to the needle tip and t
 m), the needle's height above the table top (1, m, of its body origin, the arc's
 centre), and the jaw angle (1, rad). ``needle_lift``: 14. ``needle_handover``: arm 1's 14
 (to ``needle_grasp``), arm 2's 14 (to ``needle_grasp_2``) and the phase code phase / 3
-(1): 29. ``obs["privileged_state"]`` (critic): ``state``, the needle's position (3) and
+(1): 29. With ``grasp_frame_observation`` each arm's rotation vector to its nearer grasp
+frame follows (3 per arm, end-effector frame; 17 and 35). ``obs["privileged_state"]`` (critic): ``state``, the needle's position (3) and
 quaternion (4), then per arm its 8 joint positions and 8 velocities (jaws included),
 the jaw contact flags (2), the grasp test (1), then the lift and success hold progress
 (2; the handover adds its target-hold progress, 1). ``STATE_SLICES`` and
@@ -94,11 +95,13 @@ their scales >= 0; the drop indicator phi_4 takes a scale <= 0):
   phi_1 ``approach`` 1 - tanh(d / ``approach_sigma_m``), d the end effector to the grasp point;
   phi_2 ``lift`` sigmoid(k (h - h_min)), h the needle height, h_min ``lift_height_m``,
         k ``lift_sigmoid_per_m`` (100 /m: the paper writes sigmoid(h - h_min), which in metres is
-        0.5 +- 0.03 over the whole workspace; k = 1 gives the literal formula);
+        0.5 +- 0.03 over the whole workspace; k = 1 gives the literal formula; ``lift_shape="ramp"``:
+        clip((h - 0.02) / 0.05, 0, 1), the authors' handover code's, which slopes from 2 cm up);
   phi_3 ``hold`` 1[holding];
   phi_4 ``drop`` 1[the needle left the jaws in the air: holding on the previous step, not now,
         and not on the table];
-  phi_5 ``align`` cos(x_ee, z_needle);
+  phi_5 ``align`` cos(x_ee, z_needle) (``align_reading="grasp_frame"``: cos of the orientation
+        error the grasp test checks);
   phi_6 ``angular_stability`` exp(-|omega_needle|);
   phi_7 ``joint_velocity`` -|qdot|^2 over the arm's six joints (rad/s, m/s);
   phi_8 ``grasp_success`` 1[the grasp test];
@@ -224,9 +227,16 @@ STATE_SLICES = observation_slices(ARM_FIELDS)
 """Blocks of one arm's 14 values; arm 2's (handover) start at ARM_STATE_SIZE, the phase code at 28."""
 
 
-def privileged_fields(n_arms: int) -> tuple[tuple[str, int], ...]:
-    """The blocks of ``obs["privileged_state"]`` with their sizes."""
-    state = n_arms * ARM_STATE_SIZE + (1 if n_arms == 2 else 0)
+def state_size(config: "NeedleConfig") -> int:
+    """Size of ``obs["state"]``: the paper's 14 per arm, the handover's phase code, then the
+    grasp-frame rotation vectors where ``grasp_frame_observation`` asks for them (3 per arm)."""
+    n_arms = config.n_arms
+    return n_arms * ARM_STATE_SIZE + (1 if n_arms == 2 else 0) + (3 * n_arms if config.grasp_frame_observation else 0)
+
+
+def privileged_fields(n_arms: int, config: "NeedleConfig | None" = None) -> tuple[tuple[str, int], ...]:
+    """The blocks of ``obs["privileged_state"]`` with their sizes (``config``: its ``state`` block's size; default the paper's)."""
+    state = state_size(config) if config is not None else n_arms * ARM_STATE_SIZE + (1 if n_arms == 2 else 0)
     fields = [("state", state), ("needle_position", 3), ("needle_quat", 4)]
     for arm in range(1, n_arms + 1):
         fields += [(f"arm{arm}_qpos", 8), (f"arm{arm}_qvel", 8), (f"arm{arm}_jaw_contacts", 2), (f"arm{arm}_grasp", 1)]
@@ -236,8 +246,8 @@ def privileged_fields(n_arms: int) -> tuple[tuple[str, int], ...]:
     return tuple(fields)
 
 
-def privileged_slices(n_arms: int) -> dict[str, slice]:
-    return observation_slices(privileged_fields(n_arms))
+def privileged_slices(n_arms: int, config: "NeedleConfig | None" = None) -> dict[str, slice]:
+    return observation_slices(privileged_fields(n_arms, config))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -370,6 +380,22 @@ class NeedleConfig:
     """The scripted expert lifts the end effector to this height, m."""
     expert_noise: float = 0.0
     """Standard deviation of the Gaussian noise on the scripted expert's action (before clipping)."""
+    grasp_frame_observation: bool = False
+    """Append to ``obs["state"]`` each arm's rotation vector (3, rad, in its end-effector frame) to
+    the nearer of its two jaw-symmetric grasp frames: the orientation the grasp and approach
+    tests check, which the 14 values of Section III-3.2 do not hold (their alignment cosine is
+    blind to the turn about the needle's normal that the reset's yaw noise draws). After the
+    paper's values (and the handover's phase code), so their offsets stay."""
+    align_reading: Literal["axis_cosine", "grasp_frame"] = "axis_cosine"
+    """phi_5: the paper's cos(x_ee, z_needle), or cos of the orientation error the grasp test
+    checks (1 in either grasp orientation, whatever the roll)."""
+    lift_shape: Literal["sigmoid", "ramp"] = "sigmoid"
+    """phi_2: sigmoid(lift_sigmoid_per_m (h - lift_height_m)), or the authors' handover code's
+    ramp clip((h - lift_ramp_start_m) / lift_ramp_span_m, 0, 1), which pays from 2 cm up."""
+    lift_ramp_start_m: float = 0.02
+    """Needle height where the ramp of ``lift_shape="ramp"`` starts paying, m."""
+    lift_ramp_span_m: float = 0.05
+    """Height over which the ramp rises from 0 to 1, m."""
 
     wrappers: WrapperConfig = WrapperConfig()
     """Domain randomisation, action EMA and observation history (``mjx_dex.domain``)."""
@@ -381,8 +407,12 @@ class NeedleConfig:
         for name in ("ctrl_dt_s", "sim_dt_s", "max_delta_position_m", "max_delta_rotation_rad", "ik_damping",
                      "ik_position_clip_m", "ik_rotation_clip_rad", "approach_distance_m", "approach_angle_rad",
                      "grasp_distance_m", "grasp_angle_rad", "lift_height_m", "success_height_m", "approach_sigma_m",
-                     "lift_sigmoid_per_m", "target_tolerance_m", "expert_hover_m", "expert_lift_height_m"):  # fmt: skip
+                     "lift_sigmoid_per_m", "target_tolerance_m", "expert_hover_m", "expert_lift_height_m",
+                     "lift_ramp_span_m"):  # fmt: skip
             check(getattr(self, name) > 0, name, f"must be > 0, got {getattr(self, name)}")
+        check(self.align_reading in ("axis_cosine", "grasp_frame"), "align_reading",
+              f"must be 'axis_cosine' or 'grasp_frame', got {self.align_reading!r}")  # fmt: skip
+        check(self.lift_shape in ("sigmoid", "ramp"), "lift_shape", f"must be 'sigmoid' or 'ramp', got {self.lift_shape!r}")
         for name in ("needle_position_noise_m", "needle_yaw_noise_rad", "expert_noise"):
             check(getattr(self, name) >= 0, name, f"must be >= 0, got {getattr(self, name)}")
         substeps = self.ctrl_dt_s / self.sim_dt_s
@@ -433,6 +463,11 @@ def lift_reward(height_m, min_height_m, per_m):
     return jax.nn.sigmoid(per_m * (height_m - min_height_m))
 
 
+def lift_ramp_reward(height_m, start_m, span_m):
+    """phi_2, ``lift_shape="ramp"``: clip((h - start) / span, 0, 1)."""
+    return jnp.clip((height_m - start_m) / span_m, 0.0, 1.0)
+
+
 def alignment_cosine(ee_x_axis, needle_z_axis):
     """phi_5 = cos of the angle between two axes (unit vectors)."""
     return jnp.dot(ee_x_axis, needle_z_axis) / jnp.maximum(jnp.linalg.norm(ee_x_axis) * jnp.linalg.norm(needle_z_axis), 1e-12)
@@ -468,10 +503,12 @@ def dense_reward_terms(m: dict, cfg: NeedleConfig) -> dict[str, jax.Array]:
     f32 = lambda x: jnp.asarray(x, jnp.float32)
     return {
         "approach": f32(approach_reward(m["ee_to_grasp_m"], cfg.approach_sigma_m)),
-        "lift": f32(lift_reward(m["height_m"], cfg.lift_height_m, cfg.lift_sigmoid_per_m)),
+        "lift": f32(lift_ramp_reward(m["height_m"], cfg.lift_ramp_start_m, cfg.lift_ramp_span_m) if cfg.lift_shape == "ramp"
+                    else lift_reward(m["height_m"], cfg.lift_height_m, cfg.lift_sigmoid_per_m)),
         "hold": f32(m["holding"]),
         "drop": f32(m["dropped"]),
-        "align": f32(alignment_cosine(m["ee_x_axis"], m["needle_z_axis"])),
+        "align": f32(jnp.cos(m["orientation_error_rad"]) if cfg.align_reading == "grasp_frame"
+                     else alignment_cosine(m["ee_x_axis"], m["needle_z_axis"])),
         "angular_stability": f32(angular_stability(m["needle_angular_velocity"])),
         "joint_velocity": f32(joint_velocity_penalty(m["arm_qvel"])),
         "grasp_success": f32(m["grasp"]),
@@ -590,11 +627,11 @@ class NeedleTask(MjxTask):
 
     @property
     def state_size(self) -> int:
-        return ARM_STATE_SIZE * self.config.n_arms + (1 if self.config.n_arms == 2 else 0)
+        return state_size(self.config)
 
     @property
     def observation_size(self) -> dict[str, tuple[int, ...]]:
-        return {"state": (self.state_size,), "privileged_state": (sum(s for _, s in privileged_fields(self.config.n_arms)),)}
+        return {"state": (self.state_size,), "privileged_state": (sum(s for _, s in privileged_fields(self.config.n_arms, self.config)),)}
 
     @property
     def reward_weights(self) -> dict[str, float]:
@@ -681,6 +718,7 @@ class NeedleTask(MjxTask):
             "holding": pick(measures["holding"]),
             "dropped": pick(dropped),
             "ee_x_axis": pick(measures["ee_x_axis"]),
+            "orientation_error_rad": pick(measures["orientation_error_rad"]),
             "needle_z_axis": measures["needle_z_axis"],
             "needle_angular_velocity": measures["needle_angular_velocity"],
             "arm_qvel": pick(measures["arm_qvel"]),
@@ -814,6 +852,12 @@ class NeedleTask(MjxTask):
         grasp = jnp.where(flipped, grasp * jnp.array([1.0, -1.0, -1.0]), grasp)
         return qmath.quat_from_matrix(grasp)
 
+    def grasp_rotation_vector(self, data: mjx.Data, arm: int) -> jax.Array:
+        """(3,) rotation vector (rad, end-effector frame) from the arm's end-effector frame to the
+        nearer of its grasp frames; its norm is ``orientation_error``."""
+        ee = qmath.quat_from_matrix(data.site_xmat[self._ee_sites[arm]])
+        return qmath.quat_to_rotation_vector(qmath.relative_rotation(ee, self._nearest_grasp_quat(data, arm)))
+
     def _touching(self, data: mjx.Data, geom: int, others: jax.Array) -> jax.Array:
         contact = getattr(data, "_impl", data).contact
         g0, g1 = contact.geom[:, 0], contact.geom[:, 1]
@@ -932,6 +976,8 @@ class NeedleTask(MjxTask):
         ]
         if n == 2:
             per_arm.append((measures["phase"].astype(jnp.float32) / 3.0)[None])
+        if cfg.grasp_frame_observation:
+            per_arm += [self.grasp_rotation_vector(data, a) for a in range(n)]
         state = jnp.concatenate(per_arm)
         privileged = [state, measures["needle_position"], measures["needle_quat"]]
         for a in range(n):

@@ -209,6 +209,7 @@ def _measures(**changes):
         "last_action": jnp.array([0.0, 0, 0, 0, 0, 0, -1.0]), "env_steps": jnp.float32(100.0),
         "grip_command": jnp.float32(1.0), "last_grip_command": jnp.float32(0.0), "lifted": jnp.float32(1.0),
         "grasp_steps": jnp.float32(10.0), "receiver_distance_m": jnp.float32(0.05),
+        "orientation_error_rad": jnp.float32(0.3),
     }  # fmt: skip
     return {**m, **changes}
 
@@ -230,6 +231,32 @@ def test_dense_terms_match_hand_computed_values():
     # the composite is the weighted sum
     weights = cfg.reward_weights
     assert set(weights) == set(nd.DENSE_TERMS) and weights["drop"] == cfg.reward_scales.drop
+
+
+def test_the_optional_readings_of_align_and_lift_by_hand():
+    """Issue 43: phi_5 as the cosine of the orientation error the grasp test checks, phi_2 as
+    the authors' code's ramp clip((h - 0.02) / 0.05, 0, 1)."""
+    cfg = nd.NeedleConfig(align_reading="grasp_frame", lift_shape="ramp")
+    terms = nd.dense_reward_terms(_measures(), cfg)
+    np.testing.assert_allclose(terms["align"], np.cos(0.3), rtol=1e-6)  # not the axis cosine 0.8
+    np.testing.assert_allclose(terms["lift"], (0.07 - 0.02) / 0.05, rtol=1e-5)  # 1.0 at 7 cm
+    for height, expected in ((0.0008, 0.0), (0.03, 0.2), (0.2, 1.0)):
+        np.testing.assert_allclose(nd.dense_reward_terms(_measures(height_m=jnp.float32(height)), cfg)["lift"], expected, atol=1e-6)
+    with pytest.raises(ConfigError, match="align_reading"):
+        nd.NeedleConfig(align_reading="roll")
+    with pytest.raises(ConfigError, match="lift_shape"):
+        nd.NeedleConfig(lift_shape="step")
+
+
+def test_the_grasp_frame_observation_holds_the_orientation_error_the_grasp_test_checks():
+    task = tasks.make("needle_lift", grasp_frame_observation=True)
+    assert task.observation_size == {"state": (17,), "privileged_state": (17 + 3 + 4 + 8 + 8 + 2 + 1 + 2,)}
+    state = jax.jit(jax.vmap(task.reset))(jax.random.split(jax.random.PRNGKey(5), 4))
+    rotation = np.asarray(state.obs["state"][:, 14:17])
+    errors = np.asarray(jax.vmap(lambda d: task.orientation_error(d, 0))(state.pipeline_state))
+    np.testing.assert_allclose(np.linalg.norm(rotation, axis=-1), errors, rtol=1e-4, atol=1e-5)
+    assert np.all(errors > 0.0) and len(set(np.round(errors, 4))) == 4  # the reset's yaw noise turns the grasp frame
+    np.testing.assert_array_equal(state.obs["privileged_state"][:, :17], state.obs["state"])
 
 
 def test_sparse_terms_match_hand_computed_values():

@@ -48,12 +48,15 @@ def test_report_from_recorded_evaluations(tmp_path):
 
 
 def test_training_rows_are_each_terms_part_of_the_return_and_the_terminations():
-    """Known values: scale x the logged episode sum; 1 - success - failure; nan where no episode ended."""
+    """Known values: each term's logged part of the return as it is (``EpisodeWrapper`` already
+    scaled it; issue 43 found it scaled twice); 1 - success - failure; nan where no episode ended."""
     task = configs.needle().lift_task
+    parts = {k: float(i + 1) for i, k in enumerate(nd.DENSE_TERMS)}  # the wrapper's scale x episode sum, per term
     logged = {"iteration": 1.0, "env_steps": 32.0, "seed": 0.0, "episode_end/success": 0.25, "episode_end/failure": 0.5,
-              **{f"episode_end/episode/return/{k}": 3.0 for k in nd.DENSE_TERMS}}  # fmt: skip
+              **{f"episode_end/episode/return/{k}": v for k, v in parts.items()}}  # fmt: skip
     ended, none_ended = training_rows([{**logged, "train/episodes": 8.0}, {**logged, "train/episodes": 0.0}], task)
-    assert ended["return/hold"] == 6.0 and ended["return/drop"] == -30.0 and ended["return/joint_velocity"] == pytest.approx(3e-4)
+    assert {k: ended[f"return/{k}"] for k in nd.DENSE_TERMS} == parts
+    assert task.reward_weights["hold"] != 1.0 and task.reward_weights["drop"] != 1.0  # a second scaling would show
     assert (ended["success"], ended["failure"], ended["timeout"]) == (0.25, 0.5, 0.25)
     assert set(ended) == {"iteration", "env_steps", "seed", *TERMINATIONS, *(f"return/{k}" for k in nd.DENSE_TERMS)}
     assert all(np.isnan(none_ended[k]) for k in ended if k not in ("iteration", "env_steps", "seed"))

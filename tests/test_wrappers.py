@@ -5,7 +5,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from mjx_dex import tasks, wrappers
+from mjx_dex import domain, tasks, wrappers
 from toy_tasks import FallingBall, PointReach
 
 
@@ -53,6 +53,26 @@ def test_auto_reset_starts_a_fresh_episode_and_keeps_the_final_observation():
     rewards = np.asarray(states.reward[:, 0])
     expected_return = [rewards[0], rewards[:2].sum(), rewards[:3].sum(), rewards[3], rewards[3:5].sum(), rewards[3:6].sum(), rewards[6]]
     np.testing.assert_allclose(states.metrics["episode/return"][:, 0], expected_return, rtol=1e-5)
+
+
+def test_staggered_starts_spread_the_first_time_outs_and_leave_later_episodes_whole():
+    keys = jax.random.split(jax.random.PRNGKey(2), 64)
+    env = wrappers.wrap_for_training(PointReach(), episode_length=10, staggered_starts=True)
+    state = env.reset(keys)
+    starts = np.asarray(state.info["steps"]).astype(int)
+    assert starts.min() >= 0 and starts.max() <= 9 and len(set(starts.tolist())) >= 8
+    _, states = rollout(env, state, jnp.zeros((30, 64, 1)))
+    done = np.asarray(states.done)
+    # an episode that starts at step k of 10 times out after 10 - k steps, at index 9 - k
+    np.testing.assert_array_equal(np.argmax(done, axis=0), 9 - starts)
+    for env_index in range(64):  # every later episode runs its whole 10 steps
+        assert np.all(np.diff(np.flatnonzero(done[:, env_index])) == 10)
+    plain = wrappers.wrap_for_training(PointReach(), episode_length=10).reset(keys)
+    assert np.all(np.asarray(plain.info["steps"]) == 0)
+    assert domain.WrapperConfig(staggered_starts=True).wrap_kwargs(None) == {"staggered_starts": True}
+    assert "staggered_starts" not in domain.WrapperConfig().wrap_kwargs(None)
+    with pytest.raises(ValueError, match="staggered_starts needs an EpisodeWrapper"):
+        wrappers.AutoReset(PointReach(), staggered_starts=True)
 
 
 def test_divergence_guard_resets_only_the_diverged_env_and_counts_it():

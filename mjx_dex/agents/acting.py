@@ -62,6 +62,7 @@ def make_envs(task: Env, episode_length: int, around_actions: Callable[[Env], En
     ``around_actions`` (``wrappers.wrap_task``) goes into the training env only."""
     kwargs = wrapper_kwargs(task)
     train_env = wrap_for_training(task, episode_length, around_actions=around_actions, **kwargs)
+    kwargs.pop("staggered_starts", None)  # evaluation episodes start at step 0
     eval_env = VmapWrapper(EpisodeWrapper(wrap_task(task, **kwargs), episode_length))
     return train_env, eval_env
 
