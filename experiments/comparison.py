@@ -22,7 +22,6 @@ the last 3 evaluations.
 import dataclasses
 import glob
 import os
-import time
 from typing import ClassVar
 
 import numpy as np
@@ -187,20 +186,20 @@ def run(config: ComparisonExperiment, resume: str | None = None) -> str:
     the time left cannot fit as it fitted the longest run this call trained (a run cut by
     the deadline is lost where checkpoints do not travel)."""
     comparison_dir = runner.open_experiment_dir(config, resume)
-    start = time.perf_counter()
+    start = runner.clock()
     longest_s = 0.0
     for experiment in config.runs():
         run_dir = run_dir_of(comparison_dir, experiment)
         if runner.holds_final_evaluation(run_dir, experiment):
             continue
-        remaining = config.run.stop_after_s - (time.perf_counter() - start)
+        remaining = config.run.stop_after_s - (runner.clock() - start)
         if config.run.stop_after_s > 0 and (remaining <= 0 or remaining < longest_s):
             print(f"{config.name}: {remaining:.0f} s left, the longest run took {longest_s:.0f} s: stopping before "
                   f"{experiment.name}", flush=True)  # fmt: skip
             break
-        began = time.perf_counter()
+        began = runner.clock()
         runner.train_unless_complete(experiment, run_dir, remaining if config.run.stop_after_s > 0 else 0.0)
-        longest_s = max(longest_s, time.perf_counter() - began)
+        longest_s = max(longest_s, runner.clock() - began)
     write_report(comparison_dir, config)
     return comparison_dir
 

@@ -42,7 +42,6 @@ a hand told the object's pose) stays possible; the report names each agent's inp
 
 import dataclasses
 import os
-import time
 import warnings
 from typing import Any, ClassVar
 
@@ -178,7 +177,7 @@ def replay_figures(config, env_steps_per_second: float | None = None) -> str:
 def run(config: GraspAlgosExperiment, resume: str | None = None) -> str:
     """Trains every run (resuming unfinished ones), evaluates finished ones; returns the directory."""
     experiment_dir = runner.open_experiment_dir(config, resume)
-    start = time.perf_counter()
+    start = runner.clock()
     runs = [(os.path.join(experiment_dir, agent, run_name(factor)), experiment) for agent, factor, experiment in config.runs()]
     runs += [(os.path.join(experiment_dir, agent, replay_run_name(factor)), experiment)
              for agent, factor, experiment in config.replay_runs()]  # fmt: skip

@@ -24,7 +24,6 @@ import csv
 import dataclasses
 import json
 import os
-import time
 from typing import ClassVar
 
 import jax
@@ -106,13 +105,13 @@ class KinestheticExperiment:
 def run(config: KinestheticExperiment, resume: str | None = None) -> str:
     """Trains every mode (resuming unfinished ones), evaluates finished ones; returns the directory."""
     experiment_dir = runner.open_experiment_dir(config, resume)
-    start = time.perf_counter()
+    start = runner.clock()
     for mode, experiment in zip(config.modes, config.runs()):
         run_dir = os.path.join(experiment_dir, mode)
         if holds_evaluation(run_dir, experiment):
             continue
         _prepare_to_train(mode, run_dir, experiment)
-        remaining = config.run.stop_after_s - (time.perf_counter() - start)
+        remaining = config.run.stop_after_s - (runner.clock() - start)
         if config.run.stop_after_s > 0 and remaining <= 0:
             break
         runner.train_unless_complete(experiment, run_dir, remaining if config.run.stop_after_s > 0 else 0.0)

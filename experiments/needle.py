@@ -35,7 +35,6 @@ numbers show about the paper's claims. ``--resume EXPERIMENT_DIR`` continues in 
 
 import dataclasses
 import os
-import time
 from typing import ClassVar
 
 import numpy as np
@@ -74,6 +73,8 @@ class NeedleExperiment:
     """Environment steps per seed of each lift run."""
     handover_env_steps: int = 6_000_000
     """Environment steps per seed of the handover run."""
+    handover: bool = True
+    """Train the handover after the lift runs; off, the lift runs alone (a search trial)."""
 
     def __post_init__(self):
         check(self.lift_task.task == "lift", "lift_task.task", f"must be 'lift', got {self.lift_task.task!r}")
@@ -118,13 +119,13 @@ class NeedleExperiment:
 
         lift = [experiment(f"lift_{r}", "needle_lift", dataclasses.replace(self.lift_task, reward_set=r), self.lift_env_steps)
                 for r in self.reward_sets]  # fmt: skip
-        return lift + [experiment("handover", "needle_handover", self.handover_task, self.handover_env_steps)]
+        return lift + ([experiment("handover", "needle_handover", self.handover_task, self.handover_env_steps)] if self.handover else [])
 
 
 def run(config: NeedleExperiment, resume: str | None = None) -> str:
     """Trains every run (resuming unfinished ones, skipping finished ones), writes the report."""
     experiment_dir = runner.open_experiment_dir(config, resume)
-    start = time.perf_counter()
+    start = runner.clock()
     runs = [(os.path.join(experiment_dir, name), experiment) for name, experiment in config.runs()]
     runner.train_runs(runs, config.run.stop_after_s, start)
     write_report(experiment_dir, config)

@@ -49,7 +49,6 @@ decision, unmodelled); there the expert grasped 24 of 32 tools with the pose err
 import dataclasses
 import json
 import os
-import time
 from typing import Any, ClassVar
 
 import numpy as np
@@ -123,7 +122,7 @@ class PirlExperiment:
 def run(config: PirlExperiment, resume: str | None = None) -> str:
     """Collects the demonstrations, trains the methods in order (resuming unfinished ones), writes the report."""
     experiment_dir = runner.open_experiment_dir(config, resume)
-    start = time.perf_counter()
+    start = runner.clock()
     demos_path = os.path.join(experiment_dir, "demos", "demos.npz")
     if not os.path.exists(demos_path):
         data, summary = collect_demos.collect(config.demos)

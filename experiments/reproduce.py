@@ -37,7 +37,6 @@ import shutil
 import sys
 import tarfile
 import tempfile
-import time
 
 import jax
 
@@ -56,6 +55,8 @@ PACK_LIMIT_BYTES = 16 * 2**20
 LEFT_OUT = ("checkpoints", "tensorboard")
 """Directory names --pack leaves out."""
 STATE_FILE = "reproduce.json"
+SUMMARY_RESERVE_S = 2.0
+"""Seconds the deadline keeps for the summary (``REPORT.md``) and the last progress table."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -96,9 +97,12 @@ def read_state(out: str) -> dict:
 
 
 def write_state(out: str, state: dict) -> None:
+    """Writes the progress file atomically (a reader never sees half of it)."""
     os.makedirs(out, exist_ok=True)
-    with open(os.path.join(out, STATE_FILE), "w") as f:
+    path = os.path.join(out, STATE_FILE)
+    with open(path + ".tmp", "w") as f:
         json.dump(state, f, indent=2, sort_keys=True)
+    os.replace(path + ".tmp", path)
 
 
 def experiment_config(name: str, smoke: bool, out: str, stop_after_s: float):
@@ -120,13 +124,13 @@ def run_one(name: str, config, experiment_dir: str) -> bool:
         runner.train_unless_complete(config, experiment_dir, config.run.stop_after_s)
         return runner.holds_final_evaluation(experiment_dir, config)
     os.makedirs(experiment_dir, exist_ok=True)
-    start = time.perf_counter()
+    start = runner.clock()
     RUNNERS[type(config)](config, resume=experiment_dir)
     if callable(getattr(config, "finished", None)):  # the experiment can tell (a comparison stops before a run it cannot fit)
         return config.finished(experiment_dir)
     # an experiment returns early only when its time is up: one that returned before the
     # limit finished every run (one that finished just at the limit is confirmed next time)
-    return config.run.stop_after_s <= 0 or time.perf_counter() - start < config.run.stop_after_s
+    return config.run.stop_after_s <= 0 or runner.clock() - start < config.run.stop_after_s
 
 
 def progress_table(config: ReproduceConfig, state: dict) -> str:
@@ -161,21 +165,36 @@ def write_summary(config: ReproduceConfig, state: dict, command: str) -> str:
 
 
 def reproduce(config: ReproduceConfig, command: str = "python -m experiments.reproduce") -> dict:
-    """Runs what is left of ``config.plan`` within the deadline; returns the progress state."""
-    start = time.perf_counter()
+    """Runs what is left of ``config.plan`` within the deadline; returns the progress state.
+
+    The deadline ``stop_after_s`` counts from the start of this process (``runner.process_age_s``:
+    imports and JAX's start included), and each experiment gets what is left of it less
+    ``SUMMARY_RESERVE_S``; every run inside keeps its own reserve for what follows its last
+    iteration (``runner.time_for_another_iteration``). The progress file is written, atomically,
+    after every run and every experiment."""
+    start = runner.clock() - runner.process_age_s()
     state = read_state(config.out)
     print(progress_table(config, state), flush=True)
     for name in config.plan:
         if state.get(name, {}).get("state") == "done":
             continue
-        remaining = config.stop_after_s - (time.perf_counter() - start)
+        remaining = config.stop_after_s - (runner.clock() - start) - SUMMARY_RESERVE_S
         if config.stop_after_s > 0 and remaining <= 0:
             break
         experiment = experiment_config(name, config.smoke, config.out, remaining if config.stop_after_s > 0 else 0.0)
-        began = time.perf_counter()
-        finished = run_one(name, experiment, os.path.join(config.out, name))
+        began = runner.clock()
         entry = state.get(name, {"seconds": 0.0})
-        state[name] = {"state": "done" if finished else "partial", "seconds": entry["seconds"] + time.perf_counter() - began}
+
+        def record_run(_run_dir, name=name, began=began, seconds=entry["seconds"]):
+            state[name] = {"state": "partial", "seconds": seconds + runner.clock() - began}
+            write_state(config.out, state)
+
+        runner.RUN_END_HOOKS.append(record_run)
+        try:
+            finished = run_one(name, experiment, os.path.join(config.out, name))
+        finally:
+            runner.RUN_END_HOOKS.remove(record_run)
+        state[name] = {"state": "done" if finished else "partial", "seconds": entry["seconds"] + runner.clock() - began}
         write_state(config.out, state)
     write_summary(config, state, command)
     print(progress_table(config, state), flush=True)

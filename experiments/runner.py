@@ -91,6 +91,44 @@ def saved_experiment(run_dir: str) -> Experiment:
     return Experiment(saved["name"], saved["task_name"], task, saved["agent_name"], agent, from_dict(RunConfig, saved["run"]))
 
 
+clock = time.monotonic
+"""The clock (seconds) every deadline of the runner and of ``experiments.reproduce`` reads; tests replace it."""
+REPORT_RESERVE_S = 5.0
+"""Seconds a run's deadline keeps for what follows its last checkpoint: the policy, timing and
+report files (about 1 s for a run's report on a 2-core CPU; the rest is margin)."""
+CHECKPOINT_BYTES_PER_S = 1e8
+"""Until a run has timed a checkpoint save of its own, a save is expected to write its state at this
+rate (an assumption: a replay agent's state is gigabytes; every save then times itself)."""
+
+
+RUN_END_HOOKS: list = []
+"""Callables ``hook(run_dir)`` called after each run has written its files (``experiments.reproduce``
+records its progress file there, so a process killed later loses no finished run's seconds)."""
+
+
+def process_age_s() -> float:
+    """Seconds since this process started (Linux ``/proc``; 0 where it cannot be read), so that a
+    deadline given to a command counts from the command's start, imports and JAX start included."""
+    try:
+        with open("/proc/self/stat") as f:
+            start_ticks = float(f.read().rsplit(")", 1)[1].split()[19])  # field 22, starttime, in clock ticks
+        with open("/proc/uptime") as f:
+            uptime_s = float(f.read().split()[0])
+        return max(0.0, uptime_s - start_ticks / os.sysconf("SC_CLK_TCK"))
+    except (OSError, ValueError, IndexError):
+        return 0.0
+
+
+def time_for_another_iteration(elapsed_s: float, limit_s: float, iteration_s: float, evaluation_s: float,
+                               checkpoint_s: float, saves_now: bool, evaluates_next: bool) -> bool:
+    """Whether a run at ``elapsed_s`` of its ``limit_s`` can train one more iteration and still stop
+    inside it: this iteration's own checkpoint (if ``saves_now``), the next iteration, its
+    evaluation (if ``evaluates_next``), the checkpoint it stops with and ``REPORT_RESERVE_S``,
+    each at the last measured duration."""
+    needed = (checkpoint_s if saves_now else 0.0) + iteration_s + (evaluation_s if evaluates_next else 0.0)
+    return elapsed_s + needed + checkpoint_s + REPORT_RESERVE_S <= limit_s
+
+
 def seed_keys(config) -> jax.Array:
     return jnp.stack([jax.random.PRNGKey(config.run.seed + i) for i in range(config.run.num_seeds)])
 
@@ -298,11 +336,11 @@ def train_unless_complete(config, run_dir: str, stop_after_s: float) -> None:
 def train_runs(runs, stop_after_s: float, start: float, each_needs_the_last: bool = False) -> None:
     """Trains the ``(run_dir, experiment)`` pairs of a multi-run experiment in order: finished
     ones (``holds_final_evaluation``) are skipped, unfinished ones resumed, all within
-    ``stop_after_s`` seconds since ``start`` (``time.perf_counter``; 0: no limit). With
+    ``stop_after_s`` seconds since ``start`` (on ``clock``; 0: no limit). With
     ``each_needs_the_last``, it stops at the first run that did not finish (a later run
     needs its result)."""
     for run_dir, experiment in runs:
-        remaining = stop_after_s - (time.perf_counter() - start)
+        remaining = stop_after_s - (clock() - start)
         if stop_after_s > 0 and remaining <= 0:
             break
         if holds_final_evaluation(run_dir, experiment):
@@ -342,7 +380,7 @@ def run(config, resume: str | None = None, run_dir: str | None = None) -> str:
     with open(os.path.join(run_dir, "config.json"), "w") as f:
         json.dump(config_dict, f, indent=2, sort_keys=True)
 
-    start = time.perf_counter()
+    start = clock()
     trainer = trainer_for(config)
     train_state = trainer.start(seed_keys(config), eval_keys(config, 0), checkpointer.restore_state if resume else None)
     if resume:
@@ -368,13 +406,24 @@ def run(config, resume: str | None = None, run_dir: str | None = None) -> str:
 
     total = config.agent.num_iterations
     final_evaluation = {}
+    state_bytes = sum(leaf.nbytes for leaf in jax.tree.leaves(train_state) if hasattr(leaf, "nbytes"))
+    # the last measured duration of each part of an iteration (time_for_another_iteration)
+    durations = {"iteration_s": 0.0, "evaluation_s": 0.0, "checkpoint_s": state_bytes / CHECKPOINT_BYTES_PER_S}
 
     def evaluate(iteration: int) -> dict:
+        began = clock()
         metrics = dict(trainer.evaluate(train_state, eval_keys(config, iteration)))
         if iteration == total:
             final_evaluation.update(metrics)
         metrics.pop(acting.EPISODE_KEY, None)
-        return log("eval.csv", iteration, metrics)
+        means = log("eval.csv", iteration, metrics)
+        durations["evaluation_s"] = clock() - began
+        return means
+
+    def save(iteration: int) -> None:
+        began = clock()
+        checkpointer.save(iteration, train_state, config_dict)
+        durations["checkpoint_s"] = clock() - began
 
     if first_iteration == 0:
         evaluate(0)
@@ -383,11 +432,13 @@ def run(config, resume: str | None = None, run_dir: str | None = None) -> str:
     # each timed from its call to its logged metrics, so evaluations and checkpoints are out.
     timing, postfix, faults = {}, {}, {}
     timed_iterations, timed_s = 0, 0.0
+    out_of_time = False
     for iteration in range(first_iteration + 1, total + 1):
-        iteration_start = time.perf_counter()
+        iteration_start = clock()
         train_state, metrics = trainer.iteration(train_state)
         means = log("train.csv", iteration, metrics)
-        now = time.perf_counter()
+        now = clock()
+        durations["iteration_s"] = now - iteration_start
         if iteration == first_iteration + 1:
             timing["seconds_to_first_iteration"] = now - start
         else:
@@ -409,9 +460,13 @@ def run(config, resume: str | None = None, run_dir: str | None = None) -> str:
         bar.update(1)
         if iteration % config.run.eval_every == 0 or iteration == total:
             evaluate(iteration)
-        out_of_time = config.run.stop_after_s > 0 and now - start > config.run.stop_after_s
-        if iteration % config.run.checkpoint_every == 0 or iteration == total or out_of_time:
-            checkpointer.save(iteration, train_state, config_dict)
+        saves_now = iteration % config.run.checkpoint_every == 0 or iteration == total
+        if config.run.stop_after_s > 0 and iteration < total:
+            evaluates_next = (iteration + 1) % config.run.eval_every == 0 or iteration + 1 == total
+            out_of_time = not time_for_another_iteration(clock() - start, config.run.stop_after_s, saves_now=saves_now,
+                                                         evaluates_next=evaluates_next, **durations)  # fmt: skip
+        if saves_now or out_of_time:
+            save(iteration)
         if out_of_time:
             break
     bar.close()
@@ -430,10 +485,13 @@ def run(config, resume: str | None = None, run_dir: str | None = None) -> str:
         with open(timing_path) as f:
             earlier = json.load(f)
     # wall-clock seconds of every chunk of this run, compilation included
-    timing["wall_clock_s"] = earlier.get("wall_clock_s", 0.0) + (time.perf_counter() - start)
+    timing["wall_clock_s"] = earlier.get("wall_clock_s", 0.0) + (clock() - start)
+    timing.update({f"last_{name}": value for name, value in durations.items()})  # what the deadline reserved for
     with open(timing_path, "w") as f:
         json.dump({**earlier, **timing}, f, indent=2)
     report.write_report(run_dir, config_dict)
+    for hook in RUN_END_HOOKS:
+        hook(run_dir)
     return run_dir
 
 

@@ -303,3 +303,73 @@ def test_the_report_leads_with_the_primary_metric_per_seed_and_refuses_one_the_r
     assert "(higher is better)" in report.primary_metric_lines(rows, "eval/success")[0]
     with pytest.raises(ConfigError, match=r"'run.primary_metric': 'orientation_error_rad' is not an evaluation metric.*position_error_m"):
         report.primary_metric_lines(rows, "orientation_error_rad")
+
+
+# -- deadlines on a clock the test controls (issue 44) ------------------------------------
+
+
+def test_time_for_another_iteration_by_hand():
+    reserve = runner.REPORT_RESERVE_S
+    # at 100 s of 200: this iteration saves (20 s), the next takes 10 s and is evaluated (3 s), then a 20 s save
+    assert runner.time_for_another_iteration(100.0, 200.0, 10.0, 3.0, 20.0, saves_now=True, evaluates_next=True)
+    limit = 100.0 + 20.0 + 10.0 + 3.0 + 20.0 + reserve
+    assert runner.time_for_another_iteration(100.0, limit, 10.0, 3.0, 20.0, saves_now=True, evaluates_next=True)
+    assert not runner.time_for_another_iteration(100.0, limit - 0.1, 10.0, 3.0, 20.0, saves_now=True, evaluates_next=True)
+    assert runner.time_for_another_iteration(100.0, limit - 23.0, 10.0, 3.0, 20.0, saves_now=False, evaluates_next=False)
+
+
+def test_the_process_age_counts_from_the_process_start():
+    child = subprocess.run([sys.executable, "-c", "import time; time.sleep(1.5); from mjx_dex.experiments import runner; "
+                            "print(runner.process_age_s())"], capture_output=True, text=True, timeout=300, cwd=REPO)  # fmt: skip
+    assert child.returncode == 0, child.stderr[-2000:]
+    assert 1.5 <= float(child.stdout.strip().splitlines()[-1]) < 300
+
+
+class FakeClock:
+    def __init__(self):
+        self.now_s = 1000.0
+
+    def __call__(self):
+        return self.now_s
+
+
+def test_a_run_stops_where_its_last_iteration_checkpoint_and_report_fit_the_deadline(tmp_path, monkeypatch):
+    """Every iteration takes 10 s of the test's clock, every evaluation 3 s, every checkpoint
+    20 s (the smoke size evaluates and checkpoints each iteration), nothing else takes time.
+    After iteration i (the evaluation at 0 included) the clock reads 33 i - 17 s before that
+    iteration's save; another iteration needs 20 + 10 + 3 + 20 s and the report's reserve 5 s:
+    at 200 s that fits after iteration 4 (115 + 58 = 173) and not after 5 (148 + 58 = 206), so
+    the run stops at 5 and ends at 168 s, where the old rule (stop once past the limit) ran on
+    to iteration 7 and 234 s."""
+    clock = FakeClock()
+    monkeypatch.setattr(runner, "clock", clock)
+    make_trainer = runner.trainer_for
+
+    class TimedTrainer:
+        def __init__(self, inner):
+            self.inner = inner
+
+        def __getattr__(self, name):
+            return getattr(self.inner, name)
+
+        def iteration(self, state):
+            clock.now_s += 10.0
+            return self.inner.iteration(state)
+
+        def evaluate(self, state, keys):
+            clock.now_s += 3.0
+            return self.inner.evaluate(state, keys)
+
+    class TimedCheckpointer(runner.Checkpointer):
+        def save(self, *args, **kwargs):
+            clock.now_s += 20.0
+            return super().save(*args, **kwargs)
+
+    monkeypatch.setattr(runner, "trainer_for", lambda config: TimedTrainer(make_trainer(config)))
+    monkeypatch.setattr(runner, "Checkpointer", TimedCheckpointer)
+    config = smoke_config(tmp_path, 20)
+    config = dataclasses.replace(config, run=dataclasses.replace(config.run, stop_after_s=200.0))
+    begin = clock()
+    run_dir = runner.run(config)
+    assert clock() - begin == pytest.approx(168.0)
+    assert Checkpointer(os.path.join(run_dir, "checkpoints")).latest_step() == 5
