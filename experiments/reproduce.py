@@ -159,6 +159,7 @@ def write_summary(config: ReproduceConfig, state: dict, command: str) -> str:
         if os.path.exists(os.path.join(config.out, report)):
             lines.append(f"- {name}: [{report}]({report}), {state.get(name, {}).get('seconds', 0.0):.0f} s of training calls")
     path = os.path.join(config.out, "REPORT.md")
+    os.makedirs(config.out, exist_ok=True)  # a deadline spent before the first experiment leaves no other file
     with open(path, "w") as f:
         f.write("\n".join(lines) + "\n")
     return path

@@ -254,7 +254,8 @@ def test_the_grasp_frame_observation_holds_the_orientation_error_the_grasp_test_
     state = jax.jit(jax.vmap(task.reset))(jax.random.split(jax.random.PRNGKey(5), 4))
     rotation = np.asarray(state.obs["state"][:, 14:17])
     errors = np.asarray(jax.vmap(lambda d: task.orientation_error(d, 0))(state.pipeline_state))
-    np.testing.assert_allclose(np.linalg.norm(rotation, axis=-1), errors, rtol=1e-4, atol=1e-5)
+    # orientation_error is arccos((trace - 1) / 2) in float32: 2e-5 rad off near 0.02 rad, where the vector's atan2 is not
+    np.testing.assert_allclose(np.linalg.norm(rotation, axis=-1), errors, rtol=1e-4, atol=5e-5)
     assert np.all(errors > 0.0) and len(set(np.round(errors, 4))) == 4  # the reset's yaw noise turns the grasp frame
     np.testing.assert_array_equal(state.obs["privileged_state"][:, :17], state.obs["state"])
 

@@ -7,7 +7,8 @@ import tarfile
 
 import pytest
 
-from mjx_dex.experiments import reproduce
+from fake_clock import FakeClock, TimedTrainer
+from mjx_dex.experiments import reproduce, runner
 from mjx_dex.experiments.reproduce import PRIORITY, ReproduceConfig
 
 
@@ -36,10 +37,21 @@ def eval_mtimes(out):
 @pytest.fixture(scope="module")
 def stopped_then_resumed(tmp_path_factory):
     """A deadline that stops the first experiment after its first iteration (and starts no
-    other), a copy of that partial directory, then the same command without a deadline."""
+    other), a copy of that partial directory, then the same command without a deadline.
+
+    The deadline is on a clock the test controls (``runner.clock``, the process 0 s old):
+    each training iteration takes 10 s of it and nothing else any. Of the 8 s limit the
+    summary keeps 2, so quickstart gets 6 and, after its first iteration (10 s), neither
+    another one fits nor does hand_block_fast start."""
     out = str(tmp_path_factory.mktemp("reproduce") / "out")
     plan = ("quickstart", "hand_block_fast")
-    stopped = reproduce.reproduce(ReproduceConfig(out=out, only=plan, stop_after_s=1e-3, smoke=True, priority=plan))
+    clock = FakeClock()
+    make_trainer = runner.trainer_for
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(runner, "clock", clock)
+        patch.setattr(runner, "process_age_s", lambda: 0.0)
+        patch.setattr(runner, "trainer_for", lambda config: TimedTrainer(make_trainer(config), clock, 10.0))
+        stopped = reproduce.reproduce(ReproduceConfig(out=out, only=plan, stop_after_s=8.0, smoke=True, priority=plan))
     partial = out + "-partial"
     shutil.copytree(out, partial)
     resumed = reproduce.reproduce(ReproduceConfig(out=out, only=("quickstart",), smoke=True))

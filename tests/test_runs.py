@@ -11,6 +11,7 @@ import jax
 import numpy as np
 import pytest
 import quickstart_on_hand
+from fake_clock import FakeClock, TimedTrainer
 
 from mjx_dex.checkpoint import Checkpointer, CheckpointMismatch
 from mjx_dex.experiments import runner
@@ -325,14 +326,6 @@ def test_the_process_age_counts_from_the_process_start():
     assert 1.5 <= float(child.stdout.strip().splitlines()[-1]) < 300
 
 
-class FakeClock:
-    def __init__(self):
-        self.now_s = 1000.0
-
-    def __call__(self):
-        return self.now_s
-
-
 def test_a_run_stops_where_its_last_iteration_checkpoint_and_report_fit_the_deadline(tmp_path, monkeypatch):
     """Every iteration takes 10 s of the test's clock, every evaluation 3 s, every checkpoint
     20 s (the smoke size evaluates and checkpoints each iteration), nothing else takes time.
@@ -345,27 +338,12 @@ def test_a_run_stops_where_its_last_iteration_checkpoint_and_report_fit_the_dead
     monkeypatch.setattr(runner, "clock", clock)
     make_trainer = runner.trainer_for
 
-    class TimedTrainer:
-        def __init__(self, inner):
-            self.inner = inner
-
-        def __getattr__(self, name):
-            return getattr(self.inner, name)
-
-        def iteration(self, state):
-            clock.now_s += 10.0
-            return self.inner.iteration(state)
-
-        def evaluate(self, state, keys):
-            clock.now_s += 3.0
-            return self.inner.evaluate(state, keys)
-
     class TimedCheckpointer(runner.Checkpointer):
         def save(self, *args, **kwargs):
             clock.now_s += 20.0
             return super().save(*args, **kwargs)
 
-    monkeypatch.setattr(runner, "trainer_for", lambda config: TimedTrainer(make_trainer(config)))
+    monkeypatch.setattr(runner, "trainer_for", lambda config: TimedTrainer(make_trainer(config), clock, 10.0, 3.0))
     monkeypatch.setattr(runner, "Checkpointer", TimedCheckpointer)
     config = smoke_config(tmp_path, 20)
     config = dataclasses.replace(config, run=dataclasses.replace(config.run, stop_after_s=200.0))
