@@ -21,13 +21,14 @@ the last 3 evaluations.
 
 import dataclasses
 import glob
+import json
 import os
 from typing import ClassVar
 
 import numpy as np
 
 from mjx_dex.agents.ppo import PPOConfig
-from mjx_dex.config import ConfigError, check
+from mjx_dex.config import check
 from mjx_dex.experiments import configs, report, runner
 from mjx_dex.experiments.configs import Experiment, RunConfig
 from mjx_dex.tasks import default_config, list_tasks
@@ -154,10 +155,10 @@ class ComparisonExperiment:
         """Whether every run of ``runs()`` holds its final evaluation in ``comparison_dir``."""
         return all(runner.holds_final_evaluation(run_dir_of(comparison_dir, e), e) for e in self.runs())
 
-    def runs(self) -> list[Experiment]:
-        """One Experiment per name of ``run_names()``; ppo's task reward weights hand by b2 as well."""
+    def runs(self, every: bool = False) -> list[Experiment]:
+        """One Experiment per name of ``run_names(every)``; ppo's task reward weights hand by b2 as well."""
         experiments = []
-        for name in self.run_names():
+        for name in self.run_names(every):
             task_name, agent, batch = name.split("/")
             first, last = (int(s) for s in batch.removeprefix("seeds_").split("-"))
             task = default_config(
@@ -200,22 +201,32 @@ def run(config: ComparisonExperiment, resume: str | None = None) -> str:
         began = runner.clock()
         runner.train_unless_complete(experiment, run_dir, remaining if config.run.stop_after_s > 0 else 0.0)
         longest_s = max(longest_s, runner.clock() - began)
+        if config.run.stop_after_s > 0 and not runner.holds_final_evaluation(run_dir, experiment):
+            break  # its deadline stopped it
     write_report(comparison_dir, config)
     return comparison_dir
 
 
-def pooled_rows(comparison_dir: str, task_name: str, agent: str) -> list[dict]:
-    """The ``eval.csv`` rows of every batch of one arm (``TASK/AGENT/*/eval.csv``), each row's
-    ``seed`` the seed itself; raises ``ConfigError`` if two batches hold the same seed."""
-    rows, owner = [], {}
-    for path in sorted(glob.glob(os.path.join(comparison_dir, task_name, agent, "*", "eval.csv"))):
-        batch = report.read_csv(path)
-        for seed in {int(r["seed"]) for r in batch}:
-            if seed in owner:
-                raise ConfigError(f"seed {seed} of {task_name}/{agent} is in two runs: {owner[seed]} and {path}")
-            owner[seed] = path
-        rows += batch
-    return rows
+def pooled_rows(comparison_dir: str, config: "ComparisonExperiment", task_name: str, agent: str) -> tuple[list[dict], list[str]]:
+    """The ``eval.csv`` rows of every batch of one arm that ``config`` trains (each row's ``seed``
+    the seed itself), and the arm's other directories with an ``eval.csv``, left out: a batch
+    of another configuration (its ``config.json`` is not the same training) or of another
+    batching."""
+    rows, used = [], set()
+    for experiment in config.runs(every=True):
+        if not experiment.name.startswith(f"{config.name}/{task_name}/{agent}/"):
+            continue
+        run_dir = run_dir_of(comparison_dir, experiment)
+        config_path, eval_path = os.path.join(run_dir, "config.json"), os.path.join(run_dir, "eval.csv")
+        if os.path.exists(config_path) and os.path.exists(eval_path):
+            with open(config_path) as f:
+                if runner.same_training(json.load(f), experiment):
+                    rows += report.read_csv(eval_path)
+                    used.add(os.path.abspath(run_dir))
+    others = sorted(os.path.relpath(os.path.dirname(p), comparison_dir)
+                    for p in glob.glob(os.path.join(comparison_dir, task_name, agent, "**", "eval.csv"), recursive=True)
+                    if os.path.abspath(os.path.dirname(p)) not in used)  # fmt: skip
+    return rows, others
 
 
 def finished_seeds(rows: list[dict], last_iteration: int) -> list[dict]:
@@ -264,8 +275,9 @@ def write_report(comparison_dir: str, config: ComparisonExperiment) -> str:
         "",
     ]
     for task_name in config.tasks:
-        curves = {a: pooled_rows(comparison_dir, task_name, a) for a in config.agents}
-        curves = {a: rows for a, rows in curves.items() if rows}
+        pooled = {a: pooled_rows(comparison_dir, config, task_name, a) for a in config.agents}
+        curves = {a: rows for a, (rows, _) in pooled.items() if rows}
+        left_out = [d for _, others in pooled.values() for d in others]
         if not curves:
             continue
         plot_path = os.path.join(comparison_dir, f"{task_name}.png")
@@ -284,6 +296,8 @@ def write_report(comparison_dir: str, config: ComparisonExperiment) -> str:
                 cells.append(report.format_mean_ci(mean[-1], ci[-1]))
             lines.append(f"| {name} | {', '.join(map(str, seeds)) or 'none'} | {int(steps[-1])} | " + " | ".join(cells) + " |")
         lines.append("")
+        if left_out:
+            lines += ["Left out (another configuration or batching than this comparison's): " + ", ".join(left_out), ""]
         lines += paired_lines(finished, config)
     path = os.path.join(comparison_dir, "report.md")
     with open(path, "w") as f:

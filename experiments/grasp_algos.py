@@ -121,6 +121,10 @@ class GraspAlgosExperiment:
         num_iterations = max(1, self.env_steps // config.env_steps_per_iteration)
         return dataclasses.replace(config, num_iterations=num_iterations, **changes)
 
+    def finished(self, experiment_dir: str) -> bool:
+        """Whether every run holds its final evaluation in ``experiment_dir`` (``experiments.reproduce`` asks)."""
+        return runner.all_finished(run_dirs(self, experiment_dir))
+
     def runs(self) -> list[tuple[str, float, Experiment]]:
         """(agent, learning-rate factor, Experiment) of the learning-rate runs, in training order:
         every agent at factor 1 (the comparison itself) before any sweep run, so a chunked run
@@ -174,14 +178,18 @@ def replay_figures(config, env_steps_per_second: float | None = None) -> str:
     return text
 
 
+def run_dirs(config: "GraspAlgosExperiment", experiment_dir: str) -> list[tuple[str, Experiment]]:
+    """``(run_dir, experiment)`` of every run, in training order."""
+    runs = [(os.path.join(experiment_dir, agent, run_name(factor)), experiment) for agent, factor, experiment in config.runs()]
+    return runs + [(os.path.join(experiment_dir, agent, replay_run_name(factor)), experiment)
+                   for agent, factor, experiment in config.replay_runs()]  # fmt: skip
+
+
 def run(config: GraspAlgosExperiment, resume: str | None = None) -> str:
     """Trains every run (resuming unfinished ones), evaluates finished ones; returns the directory."""
     experiment_dir = runner.open_experiment_dir(config, resume)
     start = runner.clock()
-    runs = [(os.path.join(experiment_dir, agent, run_name(factor)), experiment) for agent, factor, experiment in config.runs()]
-    runs += [(os.path.join(experiment_dir, agent, replay_run_name(factor)), experiment)
-             for agent, factor, experiment in config.replay_runs()]  # fmt: skip
-    runner.train_runs(runs, config.run.stop_after_s, start)
+    runner.train_runs(run_dirs(config, experiment_dir), config.run.stop_after_s, start)
     write_report(experiment_dir, config)
     return experiment_dir
 

@@ -85,6 +85,10 @@ class KinestheticExperiment:
         only in its observation's size."""
         return dataclasses.replace(configs.smoke_sections(self), modes=("proprio", "proprio_kin_pca"))
 
+    def finished(self, experiment_dir: str) -> bool:
+        """Whether every mode's run is finished and evaluated in ``experiment_dir`` (``experiments.reproduce`` asks)."""
+        return all(holds_evaluation(os.path.join(experiment_dir, m), e) for m, e in zip(self.modes, self.runs()))
+
     def runs(self) -> list[Experiment]:
         experiments = []
         for mode in self.modes:
@@ -117,6 +121,8 @@ def run(config: KinestheticExperiment, resume: str | None = None) -> str:
         runner.train_unless_complete(experiment, run_dir, remaining if config.run.stop_after_s > 0 else 0.0)
         if runner.is_complete(run_dir, experiment):
             evaluate_run(experiment, run_dir, config.eval_sets, config.eval_rollouts)
+        elif config.run.stop_after_s > 0:
+            break  # its deadline stopped it
     write_report(experiment_dir, config)
     return experiment_dir
 

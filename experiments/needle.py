@@ -111,6 +111,10 @@ class NeedleExperiment:
             run=dataclasses.replace(self.run, eval_every=1, checkpoint_every=1, num_seeds=2, filmstrip=False),
         )  # fmt: skip
 
+    def finished(self, experiment_dir: str) -> bool:
+        """Whether every run holds its final evaluation in ``experiment_dir`` (``experiments.reproduce`` asks)."""
+        return runner.all_finished([(os.path.join(experiment_dir, name), e) for name, e in self.runs()])
+
     def runs(self) -> list[tuple[str, Experiment]]:
         """(run name, Experiment) in training order: one lift run per reward set, then the handover."""
         def experiment(run_name, task_name, task, env_steps):

@@ -104,6 +104,10 @@ class PirlExperiment:
             ppo=self.ppo.smoke(), env_steps=64, run=dataclasses.replace(self.run, eval_every=1, checkpoint_every=1, num_seeds=2, filmstrip=False),
         )  # fmt: skip
 
+    def finished(self, experiment_dir: str) -> bool:
+        """Whether every method's run holds its final evaluation in ``experiment_dir`` (``experiments.reproduce`` asks)."""
+        return runner.all_finished([(os.path.join(experiment_dir, m), e) for m, e in self.runs(experiment_dir)])
+
     def runs(self, experiment_dir: str) -> list[tuple[str, Experiment]]:
         """(method, Experiment) in training order; the paths inside depend on ``experiment_dir``."""
         def budget(agent):

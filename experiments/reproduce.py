@@ -124,13 +124,11 @@ def run_one(name: str, config, experiment_dir: str) -> bool:
         runner.train_unless_complete(config, experiment_dir, config.run.stop_after_s)
         return runner.holds_final_evaluation(experiment_dir, config)
     os.makedirs(experiment_dir, exist_ok=True)
-    start = runner.clock()
     RUNNERS[type(config)](config, resume=experiment_dir)
-    if callable(getattr(config, "finished", None)):  # the experiment can tell (a comparison stops before a run it cannot fit)
-        return config.finished(experiment_dir)
-    # an experiment returns early only when its time is up: one that returned before the
-    # limit finished every run (one that finished just at the limit is confirmed next time)
-    return config.run.stop_after_s <= 0 or runner.clock() - start < config.run.stop_after_s
+    # a multi-run experiment tells whether its runs finished (they stop before their deadline, so
+    # returning early says nothing); collect_demos has no deadline and runs to its end
+    finished = getattr(config, "finished", None)
+    return finished(experiment_dir) if finished is not None else True
 
 
 def progress_table(config: ReproduceConfig, state: dict) -> str:
@@ -197,6 +195,8 @@ def reproduce(config: ReproduceConfig, command: str = "python -m experiments.rep
             runner.RUN_END_HOOKS.remove(record_run)
         state[name] = {"state": "done" if finished else "partial", "seconds": entry["seconds"] + runner.clock() - began}
         write_state(config.out, state)
+        if config.stop_after_s > 0 and not finished:
+            break  # its deadline stopped it: what is left is less than another experiment's start
     write_summary(config, state, command)
     print(progress_table(config, state), flush=True)
     return state

@@ -76,6 +76,10 @@ def upgrade_config(config_dict: dict) -> dict:
             config_dict = {**config_dict, section: to_dict(from_dict(config_type(), config_dict[section]))}
         except (KeyError, TypeError, ValueError):
             pass  # not an agent run's config, or a field since removed: compared as saved
+    agent = config_dict.get("agent")
+    if isinstance(agent, dict) and agent.get("multi_critic") is False and agent.get("normalize_head_advantages"):
+        # saved when the default was True (before issue 42); without multi_critic it is never read
+        config_dict = {**config_dict, "agent": {**agent, "normalize_head_advantages": False}}
     return config_dict
 
 
@@ -336,7 +340,8 @@ def train_unless_complete(config, run_dir: str, stop_after_s: float) -> None:
 def train_runs(runs, stop_after_s: float, start: float, each_needs_the_last: bool = False) -> None:
     """Trains the ``(run_dir, experiment)`` pairs of a multi-run experiment in order: finished
     ones (``holds_final_evaluation``) are skipped, unfinished ones resumed, all within
-    ``stop_after_s`` seconds since ``start`` (on ``clock``; 0: no limit). With
+    ``stop_after_s`` seconds since ``start`` (on ``clock``; 0: no limit); no run starts after one
+    its deadline stopped (which leaves at most an iteration's worth of time). With
     ``each_needs_the_last``, it stops at the first run that did not finish (a later run
     needs its result)."""
     for run_dir, experiment in runs:
@@ -346,8 +351,14 @@ def train_runs(runs, stop_after_s: float, start: float, each_needs_the_last: boo
         if holds_final_evaluation(run_dir, experiment):
             continue
         train_unless_complete(experiment, run_dir, remaining if stop_after_s > 0 else 0.0)
-        if each_needs_the_last and not is_complete(run_dir, experiment):
-            break
+        cut = stop_after_s > 0 and not holds_final_evaluation(run_dir, experiment)
+        if cut or (each_needs_the_last and not is_complete(run_dir, experiment)):
+            break  # a run its deadline stopped leaves too little time to start another
+
+
+def all_finished(runs) -> bool:
+    """Whether every ``(run_dir, experiment)`` pair holds its final evaluation (a multi-run experiment's ``finished``)."""
+    return all(holds_final_evaluation(run_dir, experiment) for run_dir, experiment in runs)
 
 
 def is_complete(run_dir: str, config) -> bool:

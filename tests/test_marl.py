@@ -76,15 +76,25 @@ def test_the_seed_column_and_the_evaluation_keys_belong_to_the_seed_not_the_batc
     assert [(r["seed"], r["eval/success"]) for r in rows] == [(4, 0.5), (5, 0.25)]
 
 
-def write_eval_csv(path, seeds, curve):
-    """Rows of iterations 0, 1, 2 (env steps 0, 10, 20) for ``seeds``; ``curve(seed, iteration)`` -> (ext, hand, success)."""
+def write_batch(directory, config, name, curve, experiment_config=None):
+    """A batch directory ``TASK/AGENT/seeds_A-B`` of ``config`` with its ``config.json`` (the
+    experiment's, or ``experiment_config``) and an ``eval.csv`` of iterations 0, 1, 2 (env steps
+    0, 10, 20); ``curve(seed, iteration)`` -> (ext, hand, success)."""
+    import json
+
+    from mjx_dex.config import to_dict
+
+    (experiment,) = [e for e in config.runs(every=True) if e.name == f"{config.name}/{name}"]
+    path = directory / name
     path.mkdir(parents=True)
+    (path / "config.json").write_text(json.dumps(to_dict(experiment_config or experiment)))
     with open(path / "eval.csv", "w", newline="") as f:
         writer = csv.writer(f)
         writer.writerow(["iteration", "env_steps", "seed", "eval/episode/return/ext", "eval/episode/return/hand", "eval/success"])
         for iteration in range(3):
-            for seed in seeds:
+            for seed in range(experiment.run.seed, experiment.run.seed + experiment.run.num_seeds):
                 writer.writerow([iteration, 10 * iteration, seed, *curve(seed, iteration)])
+    return experiment
 
 
 @pytest.fixture
@@ -97,10 +107,9 @@ def hand_made_comparison(tmp_path):
     # multi_critic's ext curve is single_composite's + (seed + 1): paired differences 1, 2, 3
     single = lambda seed, it: (-100.0 + 10 * it * seed, -5.0, 0.1 * it)
     multi = lambda seed, it: (single(seed, it)[0] + seed + 1, -5.0 - 0.5 * it, 0.1 * it + 0.1 * seed)
-    write_eval_csv(tmp_path / "hand_block" / "multi_critic" / "seeds_0-1", [0, 1], multi)
-    write_eval_csv(tmp_path / "hand_block" / "multi_critic" / "seeds_2-2", [2], multi)
-    write_eval_csv(tmp_path / "hand_block" / "single_composite" / "seeds_0-1", [0, 1], single)
-    write_eval_csv(tmp_path / "hand_block" / "single_composite" / "seeds_2-2", [2], single)
+    for agent, curve in (("multi_critic", multi), ("single_composite", single)):
+        for batch in ("seeds_0-1", "seeds_2-2"):
+            write_batch(tmp_path, config, f"hand_block/{agent}/{batch}", curve)
     return tmp_path, config
 
 
@@ -108,11 +117,11 @@ def test_the_report_pools_batches_and_pairs_them_seed_by_seed(hand_made_comparis
     from mjx_dex.experiments import comparison, report
 
     directory, config = hand_made_comparison
-    rows = comparison.pooled_rows(str(directory), "hand_block", "multi_critic")
-    assert sorted({int(r["seed"]) for r in rows}) == [0, 1, 2]
+    rows, left_out = comparison.pooled_rows(str(directory), config, "hand_block", "multi_critic")
+    assert sorted({int(r["seed"]) for r in rows}) == [0, 1, 2] and left_out == []
     # area / budget of seed 1's ext curve (-98, -88, -78 at 0, 10, 20): its mean height -88
-    single_areas = comparison.curve_area_per_seed(comparison.pooled_rows(str(directory), "hand_block", "single_composite"),
-                                                  "eval/episode/return/ext")  # fmt: skip
+    single_rows, _ = comparison.pooled_rows(str(directory), config, "hand_block", "single_composite")
+    single_areas = comparison.curve_area_per_seed(single_rows, "eval/episode/return/ext")
     assert single_areas == pytest.approx({0: -100.0, 1: -90.0, 2: -80.0})
     areas = comparison.curve_area_per_seed(rows, "eval/episode/return/ext")
     paired = report.paired_difference(areas, single_areas)
@@ -129,14 +138,24 @@ def test_the_report_pools_batches_and_pairs_them_seed_by_seed(hand_made_comparis
     assert "| area under the return curve w.r.t. r_hand / budget | 3 | 0: -0.500, 1: -0.500, 2: -0.500 | -0.500 [-0.500, -0.500] | single_composite higher |" in text
 
 
-def test_a_seed_in_two_batches_is_refused_and_an_unfinished_seed_is_left_out(hand_made_comparison):
-    from mjx_dex.config import ConfigError
+def test_a_batch_of_another_configuration_is_left_out_and_an_unfinished_seed_too(hand_made_comparison):
+    import dataclasses
+    import shutil
+
     from mjx_dex.experiments import comparison
 
     directory, config = hand_made_comparison
-    rows = comparison.pooled_rows(str(directory), "hand_block", "single_composite")
+    rows, _ = comparison.pooled_rows(str(directory), config, "hand_block", "single_composite")
     short = [r for r in rows if not (r["seed"] == 2 and r["iteration"] == 2)]  # seed 2 cut before the last evaluation
     assert sorted({int(r["seed"]) for r in comparison.finished_seeds(short, 2)}) == [0, 1]
-    write_eval_csv(directory / "hand_block" / "single_composite" / "seeds_1-2", [1, 2], lambda s, i: (0.0, 0.0, 0.0))
-    with pytest.raises(ConfigError, match="seed 1 of hand_block/single_composite is in two runs"):
-        comparison.pooled_rows(str(directory), "hand_block", "single_composite")
+    # seeds 2-2 trained with another learning rate: not this comparison's batch
+    batch = directory / "hand_block" / "single_composite" / "seeds_2-2"
+    shutil.rmtree(batch)
+    experiment = [e for e in config.runs(every=True) if e.name.endswith("single_composite/seeds_2-2")][0]
+    other = dataclasses.replace(experiment, agent=dataclasses.replace(experiment.agent, learning_rate=1e-3))
+    write_batch(directory, config, "hand_block/single_composite/seeds_2-2", lambda s, i: (0.0, 0.0, 0.0), other)
+    rows, left_out = comparison.pooled_rows(str(directory), config, "hand_block", "single_composite")
+    assert sorted({int(r["seed"]) for r in rows}) == [0, 1] and left_out == ["hand_block/single_composite/seeds_2-2"]
+    text = open(comparison.write_report(str(directory), config)).read()
+    assert "Left out (another configuration or batching than this comparison's): hand_block/single_composite/seeds_2-2" in text
+    assert "| area under the return curve w.r.t. r_ext / budget | 2 |" in text  # the pairs both arms finished

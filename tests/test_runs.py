@@ -306,6 +306,21 @@ def test_the_report_leads_with_the_primary_metric_per_seed_and_refuses_one_the_r
         report.primary_metric_lines(rows, "orientation_error_rad")
 
 
+def test_a_run_saved_before_the_head_advantage_default_changed_is_the_same_training(tmp_path):
+    """Configs saved before issue 42 hold normalize_head_advantages=True, the old default; a
+    single-critic run never read it, so it still matches today's config (merged runs are kept)."""
+    import json
+
+    config = smoke_config(tmp_path, 2)
+    saved = json.loads(json.dumps(runner.to_dict(config)))
+    saved["agent"]["normalize_head_advantages"] = True
+    assert not config.agent.multi_critic and runner.same_training(saved, config)
+    multi = dataclasses.replace(config, agent=dataclasses.replace(config.agent, multi_critic=True))
+    saved_multi = json.loads(json.dumps(runner.to_dict(multi)))
+    saved_multi["agent"]["normalize_head_advantages"] = True
+    assert not runner.same_training(saved_multi, multi)  # a multi-critic run did read it
+
+
 # -- deadlines on a clock the test controls (issue 44) ------------------------------------
 
 
