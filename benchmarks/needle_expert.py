@@ -10,7 +10,8 @@ this runs ``expert_action`` in every one of ``--num-envs`` environments for one 
 what its episode reached by its end (the first step with ``done``, else the last): the
 "ever reached" flags ``approach``, ``grasp`` and ``lift``, and the terminations
 ``success`` and ``failure``, with the step of the first success. Rates are fractions of
-the environments; each row records the device, the versions and the command.
+the environments; the ``--out`` JSON records the device, the versions, the command and the
+task settings beside the rows.
 """
 
 import argparse

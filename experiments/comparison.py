@@ -113,6 +113,7 @@ class ComparisonExperiment:
             check(agent in AGENT_VARIANTS, "agents", f"{agent!r} is not one of {list(AGENT_VARIANTS)}")
         for name in ("seeds", "ppo_seeds"):
             check(getattr(self, name) >= 1, name, f"must be >= 1, got {getattr(self, name)}")
+        check(self.run.seed >= 0, "run.seed", f"must be >= 0 (batches are named seeds_FIRST-LAST), got {self.run.seed}")
         known = {f"{task}/{agent}" for task in self.tasks for agent in self.agents} | set(self.run_names(every=True))
         for name in self.runs_only:
             check(name in known, "runs_only", f"{name!r} is not one of {sorted(known)}")

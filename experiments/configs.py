@@ -30,7 +30,10 @@ class RunConfig:
     progress: bool = True
     """Show a progress bar."""
     stop_after_s: float = 0.0
-    """If > 0: checkpoint and stop once this many seconds have passed (continue with --resume)."""
+    """If > 0: the run's wall-time limit. It trains another iteration only while that iteration,
+    its evaluation, the checkpoint it would stop with and the report fit inside it, at their last
+    measured durations (``runner.time_for_another_iteration``), then checkpoints and stops
+    (continue with --resume)."""
     num_devices: int = 0
     """Devices the environments are split over (``--devices``); 0: all of them."""
     filmstrip: bool = True

@@ -418,8 +418,13 @@ def run(config, resume: str | None = None, run_dir: str | None = None) -> str:
     total = config.agent.num_iterations
     final_evaluation = {}
     state_bytes = sum(leaf.nbytes for leaf in jax.tree.leaves(train_state) if hasattr(leaf, "nbytes"))
-    # the last measured duration of each part of an iteration (time_for_another_iteration)
+    # the last measured duration of each part of an iteration (time_for_another_iteration); a
+    # resumed chunk starts from its previous chunk's, since it evaluates nothing before iterating
     durations = {"iteration_s": 0.0, "evaluation_s": 0.0, "checkpoint_s": state_bytes / CHECKPOINT_BYTES_PER_S}
+    if resume and os.path.exists(os.path.join(run_dir, "timing.json")):
+        with open(os.path.join(run_dir, "timing.json")) as f:
+            previous = json.load(f)
+        durations.update({name: previous[f"last_{name}"] for name in durations if f"last_{name}" in previous})
 
     def evaluate(iteration: int) -> dict:
         began = clock()

@@ -388,7 +388,7 @@ class NeedleConfig:
     paper's values (and the handover's phase code), so their offsets stay."""
     align_reading: Literal["axis_cosine", "grasp_frame"] = "axis_cosine"
     """phi_5: the paper's cos(x_ee, z_needle), or cos of the orientation error the grasp test
-    checks (1 in either grasp orientation, whatever the roll)."""
+    checks (1 only in one of the two jaw-symmetric grasp orientations, roll included)."""
     lift_shape: Literal["sigmoid", "ramp"] = "sigmoid"
     """phi_2: sigmoid(lift_sigmoid_per_m (h - lift_height_m)), or the authors' handover code's
     ramp clip((h - lift_ramp_start_m) / lift_ramp_span_m, 0, 1), which pays from 2 cm up."""

@@ -50,8 +50,8 @@ class Transition(NamedTuple):
 
 
 def wrapper_kwargs(task: Env) -> dict:
-    """``wrappers.wrap_task``'s arguments from the task config's ``wrappers`` section
-    (``mjx_dex.domain.WrapperConfig``); none for a task without one."""
+    """``wrappers.wrap_for_training``'s arguments (``wrap_task``'s, and ``staggered_starts``) from the
+    task config's ``wrappers`` section (``mjx_dex.domain.WrapperConfig``); none for a task without one."""
     config = getattr(getattr(task, "config", None), "wrappers", None)
     return {} if config is None else config.wrap_kwargs(task.mj_model)
 
