@@ -154,7 +154,7 @@ class ComparisonExperiment:
 
     def finished(self, comparison_dir: str) -> bool:
         """Whether every run of ``runs()`` holds its final evaluation in ``comparison_dir``."""
-        return all(runner.holds_final_evaluation(run_dir_of(comparison_dir, e), e) for e in self.runs())
+        return runner.all_finished([(run_dir_of(comparison_dir, e), e) for e in self.runs()])
 
     def runs(self, every: bool = False) -> list[Experiment]:
         """One Experiment per name of ``run_names(every)``; ppo's task reward weights hand by b2 as well."""
@@ -188,22 +188,8 @@ def run(config: ComparisonExperiment, resume: str | None = None) -> str:
     the time left cannot fit as it fitted the longest run this call trained (a run cut by
     the deadline is lost where checkpoints do not travel)."""
     comparison_dir = runner.open_experiment_dir(config, resume)
-    start = runner.clock()
-    longest_s = 0.0
-    for experiment in config.runs():
-        run_dir = run_dir_of(comparison_dir, experiment)
-        if runner.holds_final_evaluation(run_dir, experiment):
-            continue
-        remaining = config.run.stop_after_s - (runner.clock() - start)
-        if config.run.stop_after_s > 0 and (remaining <= 0 or remaining < longest_s):
-            print(f"{config.name}: {remaining:.0f} s left, the longest run took {longest_s:.0f} s: stopping before "
-                  f"{experiment.name}", flush=True)  # fmt: skip
-            break
-        began = runner.clock()
-        runner.train_unless_complete(experiment, run_dir, remaining if config.run.stop_after_s > 0 else 0.0)
-        longest_s = max(longest_s, runner.clock() - began)
-        if config.run.stop_after_s > 0 and not runner.holds_final_evaluation(run_dir, experiment):
-            break  # its deadline stopped it
+    runs = [(run_dir_of(comparison_dir, e), e) for e in config.runs()]
+    runner.train_runs(runs, config.run.stop_after_s, runner.clock(), fit_runs=True)
     write_report(comparison_dir, config)
     return comparison_dir
 

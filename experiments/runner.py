@@ -337,20 +337,28 @@ def train_unless_complete(config, run_dir: str, stop_after_s: float) -> None:
     run(config, run_dir=run_dir)
 
 
-def train_runs(runs, stop_after_s: float, start: float, each_needs_the_last: bool = False) -> None:
+def train_runs(runs, stop_after_s: float, start: float, each_needs_the_last: bool = False, fit_runs: bool = False) -> None:
     """Trains the ``(run_dir, experiment)`` pairs of a multi-run experiment in order: finished
     ones (``holds_final_evaluation``) are skipped, unfinished ones resumed, all within
     ``stop_after_s`` seconds since ``start`` (on ``clock``; 0: no limit); no run starts after one
     its deadline stopped (which leaves at most an iteration's worth of time). With
     ``each_needs_the_last``, it stops at the first run that did not finish (a later run
-    needs its result)."""
+    needs its result); with ``fit_runs``, before a run that the time left cannot fit as it
+    fitted the longest run this call trained (runs of one size, whose cut run is lost where
+    checkpoints do not travel)."""
+    longest_s = 0.0
     for run_dir, experiment in runs:
+        if holds_final_evaluation(run_dir, experiment):
+            continue
         remaining = stop_after_s - (clock() - start)
         if stop_after_s > 0 and remaining <= 0:
             break
-        if holds_final_evaluation(run_dir, experiment):
-            continue
+        if stop_after_s > 0 and fit_runs and remaining < longest_s:
+            print(f"{remaining:.0f} s left, the longest run took {longest_s:.0f} s: stopping before {run_dir}", flush=True)
+            break
+        began = clock()
         train_unless_complete(experiment, run_dir, remaining if stop_after_s > 0 else 0.0)
+        longest_s = max(longest_s, clock() - began)
         cut = stop_after_s > 0 and not holds_final_evaluation(run_dir, experiment)
         if cut or (each_needs_the_last and not is_complete(run_dir, experiment)):
             break  # a run its deadline stopped leaves too little time to start another

@@ -66,7 +66,7 @@ frame follows (3 per arm, end-effector frame; 17 and 35). ``obs["privileged_stat
 quaternion (4), then per arm its 8 joint positions and 8 velocities (jaws included),
 the jaw contact flags (2), the grasp test (1), then the lift and success hold progress
 (2; the handover adds its target-hold progress, 1). ``STATE_SLICES`` and
-``privileged_slices(n_arms)`` name the blocks.
+``privileged_slices(n_arms, grasp_frame_observation)`` name the blocks.
 
 Subtask tests (Section III-3.1), per arm, pure functions of the state:
 - approach: end effector within ``approach_distance_m`` (5 mm) of the grasp point and the
@@ -227,16 +227,15 @@ STATE_SLICES = observation_slices(ARM_FIELDS)
 """Blocks of one arm's 14 values; arm 2's (handover) start at ARM_STATE_SIZE, the phase code at 28."""
 
 
-def state_size(config: "NeedleConfig") -> int:
+def state_size(n_arms: int, grasp_frame_observation: bool = False) -> int:
     """Size of ``obs["state"]``: the paper's 14 per arm, the handover's phase code, then the
     grasp-frame rotation vectors where ``grasp_frame_observation`` asks for them (3 per arm)."""
-    n_arms = config.n_arms
-    return n_arms * ARM_STATE_SIZE + (1 if n_arms == 2 else 0) + (3 * n_arms if config.grasp_frame_observation else 0)
+    return n_arms * ARM_STATE_SIZE + (1 if n_arms == 2 else 0) + (3 * n_arms if grasp_frame_observation else 0)
 
 
-def privileged_fields(n_arms: int, config: "NeedleConfig | None" = None) -> tuple[tuple[str, int], ...]:
-    """The blocks of ``obs["privileged_state"]`` with their sizes (``config``: its ``state`` block's size; default the paper's)."""
-    state = state_size(config) if config is not None else n_arms * ARM_STATE_SIZE + (1 if n_arms == 2 else 0)
+def privileged_fields(n_arms: int, grasp_frame_observation: bool = False) -> tuple[tuple[str, int], ...]:
+    """The blocks of ``obs["privileged_state"]`` with their sizes."""
+    state = state_size(n_arms, grasp_frame_observation)
     fields = [("state", state), ("needle_position", 3), ("needle_quat", 4)]
     for arm in range(1, n_arms + 1):
         fields += [(f"arm{arm}_qpos", 8), (f"arm{arm}_qvel", 8), (f"arm{arm}_jaw_contacts", 2), (f"arm{arm}_grasp", 1)]
@@ -246,8 +245,8 @@ def privileged_fields(n_arms: int, config: "NeedleConfig | None" = None) -> tupl
     return tuple(fields)
 
 
-def privileged_slices(n_arms: int, config: "NeedleConfig | None" = None) -> dict[str, slice]:
-    return observation_slices(privileged_fields(n_arms, config))
+def privileged_slices(n_arms: int, grasp_frame_observation: bool = False) -> dict[str, slice]:
+    return observation_slices(privileged_fields(n_arms, grasp_frame_observation))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -627,11 +626,11 @@ class NeedleTask(MjxTask):
 
     @property
     def state_size(self) -> int:
-        return state_size(self.config)
+        return state_size(self.config.n_arms, self.config.grasp_frame_observation)
 
     @property
     def observation_size(self) -> dict[str, tuple[int, ...]]:
-        return {"state": (self.state_size,), "privileged_state": (sum(s for _, s in privileged_fields(self.config.n_arms, self.config)),)}
+        return {"state": (self.state_size,), "privileged_state": (sum(s for _, s in privileged_fields(self.config.n_arms, self.config.grasp_frame_observation)),)}
 
     @property
     def reward_weights(self) -> dict[str, float]:
