@@ -11,6 +11,7 @@ import jax
 from mjx_dex import agents
 from mjx_dex.agents.ppo import PPOConfig
 from mjx_dex.config import check
+from mjx_dex.domain import WrapperConfig
 from mjx_dex.tasks import default_config, list_tasks
 
 
@@ -84,6 +85,10 @@ QUICKSTART_SIZES = {
 }
 """The quickstart's PPO sizes off a GPU and on one (``quickstart``)."""
 
+QUICKSTART_PPO = dict(num_epochs=4, learning_rate=1e-3, entropy_cost=1e-3, policy_hidden_sizes=(128, 128), value_hidden_sizes=(128, 128))
+"""The quickstart's PPO settings besides its sizes: the best the project knows for ``space_grasp``
+(``pirl``'s ``ppo_quickstart`` arm trains with them and the GPU sizes)."""
+
 
 def _env_steps(sizes: dict) -> int:
     return sizes["num_envs"] * sizes["unroll_length"] * sizes["num_iterations"]
@@ -130,9 +135,7 @@ def quickstart() -> Experiment:
         name="quickstart",
         task_name="space_grasp",
         task=default_config("space_grasp"),
-        agent=PPOConfig(
-            num_epochs=4, learning_rate=1e-3, entropy_cost=1e-3, policy_hidden_sizes=(128, 128), value_hidden_sizes=(128, 128), **sizes,
-        ),  # fmt: skip
+        agent=PPOConfig(**QUICKSTART_PPO, **sizes),
         run=RunConfig(eval_every=20 if on_gpu else 10, checkpoint_every=50 if on_gpu else 10, primary_metric="position_error_m",
                       report_note=quickstart_note(on_gpu)),  # fmt: skip
     )
@@ -342,12 +345,14 @@ def needle():
     # environment, so the action-rate curriculum (per-environment steps) starts at 1000,
     # halfway, instead of the task's 10,000, which this budget would never reach (handover:
     # 1460 steps per environment, start 750). lift_dense_then_sparse switches to the sparse
-    # set at the same step, 1000 of its 1952 per environment (the paper gives no step, only
-    # "once stable behaviors emerged"): half the budget on each set, and from the switch on
-    # it trains on exactly lift_sparse's reward, action-rate penalty included.
+    # set "once stable behaviors emerged" (the paper gives no step): once half of a seed's
+    # training episodes lift (running rate over about the last 100 batch steps' episodes),
+    # read as the dense policy lifting more often than not with its exploration noise on; a
+    # seed whose dense policy never lifts never switches.
     return NeedleExperiment(
         name="needle",
-        lift_task=default_config("needle_lift", action_rate_start_step=1_000, sparse_from_step=1_000),
+        lift_task=default_config("needle_lift", action_rate_start_step=1_000, sparse_switch="rate",
+                                 wrappers=WrapperConfig(switch_metric="lift", switch_rate=0.5)),
         handover_task=default_config("needle_handover", action_rate_start_step=750),
         ppo=PPOConfig(num_envs=4096, unroll_length=16, num_minibatches=8, num_epochs=4, num_eval_envs=256),
         run=RunConfig(num_seeds=3, eval_every=10, checkpoint_every=20),

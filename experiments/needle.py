@@ -6,13 +6,16 @@ A ``NeedleExperiment`` runs, in ``EXPERIMENT_DIR``:
    each reward set of ``reward_sets`` (the task's ``reward_set`` replaced), ``lift_env_steps``
    per seed, each run from scratch. ``dense_then_sparse`` is the paper's protocol (Section
    IV: dense rewards "during early learning", then, "once stable behaviors emerged", the
-   sparse set): one run whose task pays the dense set until each environment's curriculum
-   clock ``metrics["env_steps"]`` reaches ``lift_task.sparse_from_step`` and the sparse set
-   from then on (``tasks/needle.py``). The switch lives in the task, so the same agent,
-   parameters and optimiser state train across it, in one compiled program and one
-   checkpoint lineage; ``sparse_from_step`` counts steps per environment, as
-   ``action_rate_start_step`` does, and must lie within the run (1 .. its iterations x
-   ``ppo.unroll_length``).
+   sparse set): one run whose task pays the dense set until the switch and the sparse set
+   from then on (``tasks/needle.py``). With ``lift_task.sparse_switch="rate"`` (the default
+   config's) the switch comes once the behaviour has emerged: when a seed's training
+   episodes pass the lift test at a running rate of ``lift_task.wrappers.switch_rate``
+   (``mjx_dex.wrappers.RateSwitch``); with "step", when each environment's curriculum clock
+   ``metrics["env_steps"]`` reaches ``lift_task.sparse_from_step``, which must lie within the
+   run (1 .. its iterations x ``ppo.unroll_length``). Either way the action-rate penalty
+   starts on its own clock (``action_rate_start_step``), apart from the switch. The switch
+   lives in the task, so the same agent, parameters and optimiser state train across it,
+   in one compiled program and one checkpoint lineage.
 2. ``handover/``: PPO on ``handover_task`` from scratch, ``handover_env_steps`` per seed
    (the lift policy cannot warm-start it: its observation has 29 values, the lift's 14).
 
@@ -63,7 +66,7 @@ class NeedleExperiment:
     name: str
     lift_task: NeedleConfig
     """``needle_lift``'s config; each lift run replaces its ``reward_set``; ``lift_dense_then_sparse``
-    switches at its ``sparse_from_step`` (steps per environment)."""
+    switches by its ``sparse_switch`` (module docstring)."""
     handover_task: NeedleConfig
     ppo: PPOConfig
     run: RunConfig
@@ -89,7 +92,7 @@ class NeedleExperiment:
             ("handover_task", self.handover_task, self.handover_env_steps, self.handover_task.reward_set == "dense_then_sparse"),
         ):  # fmt: skip
             steps = self.iterations(env_steps) * self.ppo.unroll_length
-            check(not switches or task.sparse_from_step <= steps, f"{name}.sparse_from_step",
+            check(not switches or task.sparse_switch == "rate" or task.sparse_from_step <= steps, f"{name}.sparse_from_step",
                   f"{task.sparse_from_step} is beyond the run's {steps} steps per environment "
                   f"({self.iterations(env_steps)} iterations x ppo.unroll_length {self.ppo.unroll_length}): it would never switch")  # fmt: skip
 
@@ -101,11 +104,13 @@ class NeedleExperiment:
         """Seconds to minutes on a CPU: the tiny agent, 2 iterations per run, episodes of one
         iteration's unroll (4 steps: every iteration ends one episode per environment, so
         ``train.csv`` has finished episodes), and the lift arms dense and dense_then_sparse, the
-        switch at the second iteration's first step: one compiled lift program fewer than the
-        three arms, the sparse set still trained (after the switch)."""
+        switch by the clock at the second iteration's first step (no smoke policy lifts, so a
+        rate switch would never come): one compiled lift program fewer than the three arms, the
+        sparse set still trained (after the switch)."""
         ppo = self.ppo.smoke()
+        lift = dataclasses.replace(self.lift_task, episode_length=ppo.unroll_length, sparse_switch="step", sparse_from_step=ppo.unroll_length + 1)
         return dataclasses.replace(
-            self, lift_task=dataclasses.replace(self.lift_task, episode_length=ppo.unroll_length, sparse_from_step=ppo.unroll_length + 1),
+            self, lift_task=lift,
             handover_task=dataclasses.replace(self.handover_task, episode_length=ppo.unroll_length), ppo=ppo,
             reward_sets=("dense", "dense_then_sparse"), lift_env_steps=64, handover_env_steps=64,
             run=dataclasses.replace(self.run, eval_every=1, checkpoint_every=1, num_seeds=2, filmstrip=False),
@@ -174,19 +179,38 @@ def trend(means: np.ndarray) -> str:
     return f"{direction} from {means[0]:.3f} to {means[-1]:.3f} ({moves} at {against} of {len(steps)} evaluation steps)"
 
 
-def switch_env_steps(config: NeedleExperiment, task: NeedleConfig) -> int:
-    """Env steps per seed (the curves' x axis) before a dense_then_sparse run's first sparse step."""
-    return (task.sparse_from_step - 1) * config.ppo.num_envs
+SWITCHED_COLUMN = "episode_end/curriculum/switched"
+"""``train.csv``'s mean of ``RateSwitch``'s flag over the iteration's ended training episodes."""
+
+
+def switch_env_steps(config: NeedleExperiment, task: NeedleConfig, train_rows: list[dict]) -> dict[str, float | None]:
+    """Env steps per seed (the curves' x axis) at a dense_then_sparse run's switch, as
+    {label: x}: "all seeds" at the clock's step before the first sparse one (sparse_switch
+    "step"), or per seed ("seed N") the first iteration whose ended training episodes had
+    switched (``SWITCHED_COLUMN``; the switch came within that iteration), None for a seed
+    that never switched."""
+    if task.sparse_switch == "step":
+        return {"all seeds": float((task.sparse_from_step - 1) * config.ppo.num_envs)}
+    switches = {}
+    for row in train_rows:
+        label = f"seed {int(row['seed'])}"
+        switches.setdefault(label, None)
+        if switches[label] is None and row.get(SWITCHED_COLUMN, 0.0) > 0:
+            switches[label] = float(row["env_steps"])
+    return switches
 
 
 def write_report(experiment_dir: str, config: NeedleExperiment) -> str:
-    curves, trained, finals = {}, {}, {}
+    curves, trained, finals, switches = {}, {}, {}, {}
     for run_name, experiment in config.runs():
         run_dir = os.path.join(experiment_dir, run_name)
         if os.path.exists(os.path.join(run_dir, "eval.csv")):
             curves[run_name] = with_timeouts(report.read_csv(os.path.join(run_dir, "eval.csv")))
         if os.path.exists(os.path.join(run_dir, "train.csv")):
-            trained[run_name] = training_rows(report.read_csv(os.path.join(run_dir, "train.csv")), experiment.task)
+            raw = report.read_csv(os.path.join(run_dir, "train.csv"))
+            trained[run_name] = training_rows(raw, experiment.task)
+            if experiment.task.reward_set == "dense_then_sparse":
+                switches[run_name] = switch_env_steps(config, experiment.task, raw)
         rows = runner.final_rows(run_dir, experiment)
         if rows is not None:
             finals[run_name] = with_timeouts(rows)
@@ -205,14 +229,7 @@ def write_report(experiment_dir: str, config: NeedleExperiment) -> str:
         "Mean over seeds ± 95% CI (Student t).", "",
     ]  # fmt: skip
     if "dense_then_sparse" in config.reward_sets:
-        lines += [
-            "Protocol of lift_dense_then_sparse (the paper's: dense rewards first, the sparse set once behaviour is "
-            f"stable): one run, one agent, its parameters and optimiser state carried across the switch; the task pays "
-            f"the dense set until each environment's step clock reaches `sparse_from_step` = {lift.sparse_from_step} "
-            f"of its {lift_steps} steps ({switch_env_steps(config, lift)} env steps per seed, the dashed line), the sparse "
-            "set from then on. Its evaluation episodes start the clock afresh, so their returns are the dense set's "
-            f"(until step {lift.sparse_from_step} of an episode); its training curves below follow the switch.", "",
-        ]  # fmt: skip
+        lines += switch_lines(config, lift, lift_steps, switches.get("lift_dense_then_sparse", {}))
     if not finals:
         lines += ["No run has finished yet: no final evaluation.", ""]
     else:
@@ -241,7 +258,7 @@ def write_report(experiment_dir: str, config: NeedleExperiment) -> str:
                                os.path.join(experiment_dir, "handover.png"), f"{config.name}: needle_handover")  # fmt: skip
         lines += ["![handover](handover.png)", ""]
     if trained:
-        lines += training_lines(experiment_dir, config, trained)
+        lines += training_lines(experiment_dir, config, trained, switches)
     if lift_curves:
         lines += comparison_lines(lift_curves, finals)
     lines += report.filmstrip_lines(experiment_dir, {name: os.path.join(experiment_dir, name) for name, _ in config.runs()})
@@ -251,12 +268,35 @@ def write_report(experiment_dir: str, config: NeedleExperiment) -> str:
     return path
 
 
-def training_lines(experiment_dir: str, config: NeedleExperiment, trained: dict[str, list[dict]]) -> list[str]:
+def switch_lines(config: NeedleExperiment, lift: NeedleConfig, lift_steps: int, switches: dict[str, float | None]) -> list[str]:
+    """The report's paragraph on lift_dense_then_sparse's protocol and where it switched."""
+    common = ("Protocol of lift_dense_then_sparse (the paper's: dense rewards first, the sparse set once behaviour is "
+              "stable): one run, one agent, its parameters and optimiser state carried across the switch; the task pays "
+              "the dense set until the switch, the sparse set from then on; the action-rate penalty starts on its own "
+              f"clock (step {lift.action_rate_start_step} of each environment).")  # fmt: skip
+    if lift.sparse_switch == "step":
+        return [f"{common} Switch: each environment's step clock reaching `sparse_from_step` = {lift.sparse_from_step} of "
+                f"its {lift_steps} steps ({switches.get('all seeds', (lift.sparse_from_step - 1) * config.ppo.num_envs):.0f} "
+                "env steps per seed, the dashed line). Its evaluation episodes start the clock afresh, so their returns are "
+                f"the dense set's (until step {lift.sparse_from_step} of an episode); its training curves below follow the "
+                "switch.", ""]  # fmt: skip
+    w = lift.wrappers
+    where = "; ".join(f"{label} {'never' if x is None else f'by {x:.0f} env steps'}" for label, x in switches.items()) or "no training rows yet"
+    return [f"{common} Switch: once a seed's training episodes pass the `{w.switch_metric}` test at a running rate of at "
+            f"least {w.switch_rate} (each ended episode weighted {w.switch_decay} per batch step since, at least "
+            f"{w.switch_min_episodes:.0f} such episodes; `mjx_dex.wrappers.RateSwitch`): {where} (dashed lines). Its "
+            "evaluation episodes never switch, so their returns are the dense set's; its training curves below follow "
+            "the switch.", ""]  # fmt: skip
+
+
+def training_lines(experiment_dir: str, config: NeedleExperiment, trained: dict[str, list[dict]],
+                   switches: dict[str, dict[str, float | None]]) -> list[str]:  # fmt: skip
     """The paper's figures from the training episodes: per-term rewards of the lift arms and of the
-    handover, terminations of every run (``training_rows``); the report's lines embedding them."""
+    handover, terminations of every run (``training_rows``), the switches marked
+    (``switch_env_steps``); the report's lines embedding them."""
     tasks = {name: experiment.task for name, experiment in config.runs()}
-    switches = {name: switch_env_steps(config, tasks[name]) for name in trained if tasks[name].reward_set == "dense_then_sparse"}
-    marks = lambda names: {f"{name} switches": x for name, x in switches.items() if name in names}
+    marks = lambda names: {f"{name} switches ({label})": x for name, points in switches.items() if name in names
+                           for label, x in points.items() if x is not None}  # fmt: skip
     lines = ["## Reward terms and terminations over training", "",
              "As the paper's figures: per reward term, its part of the return (scale x the term's sum over the "
              "episode) of the training episodes that ended in each iteration, and how those episodes ended; a "

@@ -62,6 +62,17 @@ class WrapperConfig:
     staggered_starts: bool = False
     """Training only: each environment's first episode starts at a uniform step of its time
     limit, so that the episodes of a batch do not all end together (``wrappers.AutoReset``)."""
+    switch_metric: str = ""
+    """Training only: the episode-outcome metric whose running rate over the training
+    episodes latches ``metrics["curriculum/switched"]`` once it reaches ``switch_rate``
+    (``wrappers.RateSwitch``), for a task whose curriculum reads that flag; "": off."""
+    switch_rate: float = 0.5
+    """The rate of ``switch_metric`` over the training episodes that switches, in (0, 1]."""
+    switch_decay: float = 0.99
+    """Weight of the past per batch step in that running rate, in [0, 1) (0.99: about the
+    episodes of the last 100 steps)."""
+    switch_min_episodes: float = 100.0
+    """Decayed count of finished training episodes needed before the rate can switch."""
 
     def __post_init__(self):
         for f in dataclasses.fields(self):
@@ -70,6 +81,9 @@ class WrapperConfig:
                 check(0 < low <= high, f.name, f"needs 0 < low <= high, got ({low}, {high})")
         check(0 < self.action_ema_eta <= 1, "action_ema_eta", f"must be in (0, 1] (1: off), got {self.action_ema_eta}")
         check(self.observation_history >= 1, "observation_history", f"must be >= 1 (1: off), got {self.observation_history}")
+        check(0 < self.switch_rate <= 1, "switch_rate", f"must be in (0, 1], got {self.switch_rate}")
+        check(0 <= self.switch_decay < 1, "switch_decay", f"must be in [0, 1), got {self.switch_decay}")
+        check(self.switch_min_episodes > 0, "switch_min_episodes", f"must be > 0, got {self.switch_min_episodes}")
 
     def wrap_kwargs(self, mj_model: mujoco.MjModel) -> dict:
         """``wrap_for_training``'s keyword arguments for this config (nothing where a wrapper is off)."""
@@ -82,6 +96,9 @@ class WrapperConfig:
             kwargs["history"] = {self.history_key: self.observation_history}
         if self.staggered_starts:
             kwargs["staggered_starts"] = True
+        if self.switch_metric:
+            kwargs["rate_switch"] = {"metric": self.switch_metric, "rate": self.switch_rate, "decay": self.switch_decay,
+                                     "min_episodes": self.switch_min_episodes}  # fmt: skip
         return kwargs
 
 

@@ -32,6 +32,12 @@ from mujoco import mjx
 __all__ = ["State", "MjxTask", "carry_over", "check_action_shape", "observation_slices"]
 
 
+CURRICULUM_SWITCHED = "curriculum/switched"
+"""The ``metrics`` entry, 1.0 once ``mjx_dex.wrappers.RateSwitch`` has switched the batch's
+curriculum, absent (read as 0) without that wrapper; a task whose curriculum steps on
+what the policy does reads it with ``state.metrics.get(CURRICULUM_SWITCHED, 0.0)``."""
+
+
 def carry_over(previous: dict, new: dict) -> dict:
     """``new`` on top of ``previous``: the entries of a state's ``info`` or ``metrics`` that
     this step does not write (an outer wrapper's) survive it."""

@@ -3,13 +3,14 @@
 The training stack, innermost first (``wrap_for_training`` builds it):
 
     task -> DomainRandomization -> ActionEMA -> [ResidualAction] -> ObservationHistory
-         -> DivergenceGuard -> EpisodeWrapper -> AutoReset -> VmapWrapper
+         -> DivergenceGuard -> EpisodeWrapper -> AutoReset -> VmapWrapper -> [RateSwitch]
 
-(``ResidualAction`` only when an agent acts as a correction of a frozen policy.) Which
+(``ResidualAction`` only when an agent acts as a correction of a frozen policy;
+``RateSwitch``, which acts on the whole batch, only for a task whose curriculum reads it.) Which
 of the optional wrappers are on comes from the task config's ``wrappers`` section
 (``mjx_dex.domain.WrapperConfig``; ``mjx_dex.agents.acting.make_envs``).
 
-Everything inside ``VmapWrapper`` acts on one environment. Episode ends are kept
+Everything inside ``VmapWrapper`` acts on one environment, ``RateSwitch`` on the batch. Episode ends are kept
 apart: ``done`` is termination OR truncation, ``info["truncation"]`` marks time-outs
 (so a trainer bootstraps through them), and ``info["final_obs"]`` holds the
 observation reached before an automatic reset.
@@ -23,7 +24,7 @@ from brax.envs.base import Env, State, Wrapper
 from mujoco import mjx
 
 from mjx_dex.math import exponential_moving_average
-from mjx_dex.task import MjxTask
+from mjx_dex.task import CURRICULUM_SWITCHED, MjxTask
 
 DomainSampler = Callable[[jax.Array, mjx.Model], Mapping[str, jax.Array]]
 
@@ -347,6 +348,54 @@ class VmapWrapper(Wrapper):
         return jax.vmap(self.env.step)(state, action)
 
 
+class RateSwitch(Wrapper):
+    """Latches ``metrics["curriculum/switched"]`` (``mjx_dex.task.CURRICULUM_SWITCHED``) to 1 in
+    every environment of the batch once the training episodes pass ``metric`` at a rate of at
+    least ``rate``: a curriculum step taken on what the policy does, not on a step count (a
+    task's curriculum reads the flag; it stays 1 from then on).
+
+    The rate is a running one over the episodes that ended, each weighted by ``decay`` per
+    batch step since it ended: rate = H / E with E <- decay E + (episodes ending now) and
+    H <- decay H + (sum of ``metric`` over them), ``metric`` read at the episode's last step
+    (an episode outcome such as the needle's ``lift``, 1 when the test passed at some step).
+    The switch needs E >= ``min_episodes``. E, the rate and the flag are kept in ``metrics``
+    (``curriculum/episodes``, ``curriculum/rate``, the flag), equal in every environment, so
+    they are logged at episode ends, checkpointed with the environment state and carried by
+    every wrapper inside (``mjx_dex.task.carry_over``). Wraps the batched environment
+    (outside ``VmapWrapper``); an evaluation environment, built without it, never switches.
+    """
+
+    def __init__(self, env: Env, metric: str, rate: float, decay: float = 0.99, min_episodes: float = 100.0):
+        super().__init__(env)
+        if not 0.0 < rate <= 1.0:
+            raise ValueError(f"RateSwitch: rate must be in (0, 1], got {rate}")
+        if not 0.0 <= decay < 1.0:
+            raise ValueError(f"RateSwitch: decay must be in [0, 1), got {decay}")
+        if not min_episodes > 0:
+            raise ValueError(f"RateSwitch: min_episodes must be > 0, got {min_episodes}")
+        self.metric, self.rate, self.decay, self.min_episodes = metric, float(rate), float(decay), float(min_episodes)
+
+    def reset(self, rng: jax.Array) -> State:
+        state = self.env.reset(rng)
+        if self.metric not in state.metrics:
+            raise ValueError(f"RateSwitch: the environment has no metric {self.metric!r} (it has {sorted(state.metrics)})")
+        zeros = jnp.zeros(rng.shape[:1], jnp.float32)
+        names = ("curriculum/episodes", "curriculum/hits", "curriculum/rate", CURRICULUM_SWITCHED)
+        return state.replace(metrics={**state.metrics, **{name: zeros for name in names}})
+
+    def step(self, state: State, action: jax.Array) -> State:
+        next_state = self.env.step(state, action)
+        ended = (next_state.done > 0).astype(jnp.float32)
+        past = state.metrics
+        episodes = self.decay * past["curriculum/episodes"] + jnp.sum(ended)
+        hits = self.decay * past["curriculum/hits"] + jnp.sum(ended * next_state.metrics[self.metric])
+        rate = hits / jnp.maximum(episodes, 1e-6)
+        passed = (episodes >= self.min_episodes) & (rate >= self.rate)
+        switched = jnp.maximum(past[CURRICULUM_SWITCHED], passed.astype(jnp.float32))
+        curriculum = {"curriculum/episodes": episodes, "curriculum/hits": hits, "curriculum/rate": rate, CURRICULUM_SWITCHED: switched}
+        return next_state.replace(metrics={**next_state.metrics, **curriculum})
+
+
 def wrap_task(
     task: Env,
     domain_sampler: DomainSampler | None = None,
@@ -369,7 +418,11 @@ def wrap_task(
     return DivergenceGuard(env)
 
 
-def wrap_for_training(task: Env, episode_length: int, staggered_starts: bool = False, **wrap_task_kwargs) -> Env:
+def wrap_for_training(
+    task: Env, episode_length: int, staggered_starts: bool = False, rate_switch: Mapping | None = None, **wrap_task_kwargs
+) -> Env:
     """The standard training stack around a single-environment task (module docstring;
-    ``staggered_starts`` as ``AutoReset``'s, ``wrap_task_kwargs`` as ``wrap_task``'s)."""
-    return VmapWrapper(AutoReset(EpisodeWrapper(wrap_task(task, **wrap_task_kwargs), episode_length), staggered_starts))
+    ``staggered_starts`` as ``AutoReset``'s, ``rate_switch`` ``RateSwitch``'s keyword
+    arguments or None for none, ``wrap_task_kwargs`` as ``wrap_task``'s)."""
+    env = VmapWrapper(AutoReset(EpisodeWrapper(wrap_task(task, **wrap_task_kwargs), episode_length), staggered_starts))
+    return env if rate_switch is None else RateSwitch(env, **rate_switch)

@@ -119,10 +119,14 @@ end effector; lift, which has one arm: the fixed point ``receiver_point_m``, whe
 arm 2 would take it); and the curriculum's ``action_rate`` as in the dense set.
 Dense then sparse (``reward_set="dense_then_sparse"``, ``DENSE_THEN_SPARSE_TERMS``): the
 paper's protocol, dense shaping first, then "once stable behaviors emerged" the sparse set,
-for the same agent. The step computes both sets and selects with the curriculum clock
-below: the dense set's terms and reward while ``metrics["env_steps"]`` <
-``sparse_from_step``, the sparse set's from it (the step that brings the clock to
-``sparse_from_step`` is the first sparse one). ``info["rewards"]`` holds every term of both
+for the same agent. The step computes both sets and selects with ``sparse_switch``:
+"step", the curriculum clock below: the dense set's terms and reward while
+``metrics["env_steps"]`` < ``sparse_from_step``, the sparse set's from it (the step that
+brings the clock to ``sparse_from_step`` is the first sparse one); "rate", what the policy
+does: the dense set's until ``metrics["curriculum/switched"]`` is 1, which the training
+stack's ``mjx_dex.wrappers.RateSwitch`` latches once the training episodes pass a test
+(``wrappers.switch_metric``, e.g. ``lift``) at ``wrappers.switch_rate`` (an evaluation
+environment has no such wrapper, so its episodes pay the dense set). ``info["rewards"]`` holds every term of both
 sets before and after the switch, the inactive set's as 0 (``action_rate`` is in both and
 continues), so a trainer logs the same columns throughout and one compiled program trains
 across the switch.
@@ -183,7 +187,7 @@ from mujoco import mjx
 from mjx_dex import math as qmath
 from mjx_dex.config import check
 from mjx_dex.domain import WrapperConfig
-from mjx_dex.task import MjxTask, State, carry_over, check_action_shape, observation_slices
+from mjx_dex.task import CURRICULUM_SWITCHED, MjxTask, State, carry_over, check_action_shape, observation_slices
 
 ARM_JOINTS = ("outer_yaw", "outer_pitch", "insertion", "instrument_roll", "wrist_pitch", "wrist_yaw")
 JAW_JOINTS = ("jaw_left", "jaw_right")
@@ -319,13 +323,17 @@ class NeedleConfig:
     episode_length: int = 400
     """Control steps per episode before time-out (8 s; applied by the episode wrapper)."""
     reward_set: Literal["dense", "sparse", "dense_then_sparse"] = "dense"
-    """phi_1..phi_11, the sparse set, or the dense set switched to the sparse one at sparse_from_step (module docstring)."""
+    """phi_1..phi_11, the sparse set, or the dense set switched to the sparse one (sparse_switch; module docstring)."""
     reward_scales: RewardScales = RewardScales()
     """The weights of every reward term, in one place (``--task.reward_scales.hold 1``)."""
     action_rate_start_step: int = 10_000
     """phi_10 is added once metrics["env_steps"] reaches this (curriculum, per-environment steps)."""
+    sparse_switch: Literal["step", "rate"] = "step"
+    """reward_set "dense_then_sparse": switch to the sparse set at the clock's sparse_from_step
+    ("step") or once the training stack's RateSwitch has latched metrics["curriculum/switched"]
+    ("rate": needs wrappers.switch_metric; module docstring)."""
     sparse_from_step: int = 10_000
-    """reward_set "dense_then_sparse": the sparse set pays once metrics["env_steps"] reaches this
+    """sparse_switch "step": the sparse set pays once metrics["env_steps"] reaches this
     (per-environment steps, the curriculum's clock)."""
     max_delta_position_m: float = 0.002
     """End-effector target move per control step for an action of 1, m (0.1 m/s)."""
@@ -397,7 +405,8 @@ class NeedleConfig:
     """Height over which the ramp rises from 0 to 1, m."""
 
     wrappers: WrapperConfig = WrapperConfig()
-    """Domain randomisation, action EMA and observation history (``mjx_dex.domain``)."""
+    """Domain randomisation, action EMA, observation history, staggered starts and the rate
+    switch that ``sparse_switch="rate"`` reads (``mjx_dex.domain``)."""
 
     def __post_init__(self):
         check(self.task in ("lift", "handover"), "task", f"must be 'lift' or 'handover', got {self.task!r}")
@@ -419,6 +428,9 @@ class NeedleConfig:
         for name in ("episode_length", "lift_hold_steps", "success_hold_steps", "grasp_time_steps", "handover_hold_steps"):
             check(isinstance(getattr(self, name), int) and getattr(self, name) >= 1, name, f"must be an integer >= 1, got {getattr(self, name)!r}")
         check(self.action_rate_start_step >= 0, "action_rate_start_step", f"must be >= 0, got {self.action_rate_start_step}")
+        check(self.sparse_switch in ("step", "rate"), "sparse_switch", f"must be 'step' or 'rate', got {self.sparse_switch!r}")
+        check(self.sparse_switch != "rate" or bool(self.wrappers.switch_metric), "sparse_switch",
+              "'rate' needs a training rate switch: set wrappers.switch_metric (e.g. lift)")  # fmt: skip
         check(isinstance(self.sparse_from_step, int) and self.sparse_from_step >= 1, "sparse_from_step",
               f"must be an integer >= 1 (an environment's first step is 1), got {self.sparse_from_step!r}")  # fmt: skip
         check(self.failure_height_m < 0, "failure_height_m", f"must be below the table top (< 0), got {self.failure_height_m}")
@@ -537,13 +549,14 @@ def weighted_sum(terms: dict[str, jax.Array], cfg: NeedleConfig) -> jax.Array:
 
 def holder_rewards(m: dict, cfg: NeedleConfig) -> tuple[dict[str, jax.Array], jax.Array]:
     """(terms, reward) of ``cfg.reward_set`` from the holder's measures ``m``. "dense_then_sparse":
-    the dense set's reward while ``m["env_steps"]`` < ``sparse_from_step``, the sparse set's from
-    it, and every term of both sets, the inactive set's 0 (module docstring)."""
+    the dense set's reward until the switch (``m["env_steps"]`` reaching ``sparse_from_step``, or
+    ``m["curriculum_switched"]`` for ``sparse_switch="rate"``), the sparse set's from it, and
+    every term of both sets, the inactive set's 0 (module docstring)."""
     if cfg.reward_set != "dense_then_sparse":
         terms = (dense_reward_terms if cfg.reward_set == "dense" else sparse_reward_terms)(m, cfg)
         return terms, weighted_sum(terms, cfg)
     dense, sparse = dense_reward_terms(m, cfg), sparse_reward_terms(m, cfg)
-    sparse_on = m["env_steps"] >= cfg.sparse_from_step
+    sparse_on = m["env_steps"] >= cfg.sparse_from_step if cfg.sparse_switch == "step" else m["curriculum_switched"] > 0
     zero = jnp.zeros((), jnp.float32)
     terms = {name: jnp.where(sparse_on, sparse.get(name, zero), dense.get(name, zero)) for name in DENSE_THEN_SPARSE_TERMS}
     return terms, jnp.where(sparse_on, weighted_sum(sparse, cfg), weighted_sum(dense, cfg))
@@ -728,6 +741,7 @@ class NeedleTask(MjxTask):
             "action": action,
             "last_action": info["last_action"],
             "env_steps": env_steps,
+            "curriculum_switched": state.metrics.get(CURRICULUM_SWITCHED, jnp.zeros((), jnp.float32)),
             "grip_command": pick(grip),
             "last_grip_command": pick((last_actions[:, 6] + 1.0) / 2.0),
             "lifted": lifted.astype(jnp.float32),

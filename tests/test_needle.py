@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 from mujoco import mjx
 
-from mjx_dex import tasks, wrappers
+from mjx_dex import domain, tasks, wrappers
 from mjx_dex.config import ConfigError
 from mjx_dex.tasks import needle as nd
 from kinematics_checks import assert_jacobian_is_mujocos
@@ -347,6 +347,25 @@ def test_the_switch_selects_each_set_exactly_by_the_clock():
             assert float(terms[name]) == float(alone_terms.get(name, 0.0)), (env_steps, name)
     m = _measures(env_steps=jnp.float32(99.0))
     assert float(nd.holder_rewards(m, dense)[1]) != float(nd.holder_rewards(m, sparse)[1])  # so the selection shows
+
+
+def test_the_rate_switch_selects_each_set_by_the_curriculum_flag_alone():
+    """sparse_switch="rate": the dense set's terms and reward while metrics["curriculum/switched"]
+    is 0, the sparse set's once it is 1, whatever the clock says."""
+    rate = domain.WrapperConfig(switch_metric="lift")
+    switch = nd.NeedleConfig(reward_set="dense_then_sparse", sparse_switch="rate", sparse_from_step=100, wrappers=rate)
+    dense, sparse = nd.NeedleConfig(), nd.NeedleConfig(reward_set="sparse")
+    for env_steps, switched, alone in ((5000.0, 0.0, dense), (1.0, 1.0, sparse), (5000.0, 1.0, sparse)):
+        m = _measures(env_steps=jnp.float32(env_steps), curriculum_switched=jnp.float32(switched))
+        terms, reward = nd.holder_rewards(m, switch)
+        alone_terms, alone_reward = nd.holder_rewards(m, alone)
+        assert float(reward) == float(alone_reward), (env_steps, switched)
+        for name in nd.DENSE_THEN_SPARSE_TERMS:
+            assert float(terms[name]) == float(alone_terms.get(name, 0.0)), (env_steps, switched, name)
+    with pytest.raises(ConfigError, match="sparse_switch"):
+        nd.NeedleConfig(reward_set="dense_then_sparse", sparse_switch="rate")
+    with pytest.raises(ConfigError, match="sparse_switch"):
+        nd.NeedleConfig(sparse_switch="lift")
 
 
 # -- the protocol -----------------------------------------------------------------------

@@ -2,6 +2,7 @@
 needle_handover, at smoke size (whose lift arms are dense and dense_then_sparse, ``NeedleExperiment.smoke``)."""
 
 import csv
+import dataclasses
 
 import jax
 import numpy as np
@@ -9,7 +10,7 @@ import optax
 import pytest
 
 from mjx_dex.checkpoint import Checkpointer
-from mjx_dex.experiments import configs, report, runner
+from mjx_dex.experiments import configs, needle, report, runner
 from mjx_dex.experiments.needle import TERMINATIONS, training_rows, trend, with_timeouts, write_report
 from mjx_dex.experiments.run import main
 from mjx_dex.experiments.runner import final_rows
@@ -142,6 +143,25 @@ def test_resume_of_the_finished_experiment_trains_nothing(experiment_dir):
     before = [p.stat().st_mtime_ns for p in paths]
     assert main(["needle", "--smoke", "--resume", str(experiment_dir), "--run.progress", "false"]) == 0
     assert [p.stat().st_mtime_ns for p in paths] == before
+
+
+def test_a_rate_switch_is_read_per_seed_from_the_training_rows():
+    config = configs.needle()
+    lift = dataclasses.replace(config.lift_task, reward_set="dense_then_sparse")
+    assert lift.sparse_switch == "rate" and lift.wrappers.switch_metric == "lift" and lift.wrappers.switch_rate == 0.5
+    column = needle.SWITCHED_COLUMN
+    rows = [{"seed": 0, "env_steps": 1000.0, column: 0.0}, {"seed": 1, "env_steps": 1000.0, column: 0.0},
+            {"seed": 0, "env_steps": 2000.0, column: 1.0}, {"seed": 1, "env_steps": 2000.0, column: 0.0},
+            {"seed": 0, "env_steps": 3000.0, column: 0.0}, {"seed": 1, "env_steps": 3000.0}]  # fmt: skip
+    # seed 0 switched within its second iteration (a later iteration without ended episodes logs 0), seed 1 never
+    switches = needle.switch_env_steps(config, lift, rows)
+    assert switches == {"seed 0": 2000.0, "seed 1": None}
+    text = needle.switch_lines(config, lift, 1952, switches)[0]
+    assert "pass the `lift` test at a running rate of at least 0.5" in text and "seed 0 by 2000 env steps; seed 1 never" in text
+    clock = dataclasses.replace(lift, sparse_switch="step", sparse_from_step=11)
+    assert needle.switch_env_steps(config, clock, rows) == {"all seeds": 10.0 * config.ppo.num_envs}
+    assert "`sparse_from_step` = 11 of its 1952 steps (40960 env steps per seed" in needle.switch_lines(
+        config, clock, 1952, needle.switch_env_steps(config, clock, rows))[0]
 
 
 def test_bad_values_are_refused_by_name(capsys):

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from mjx_dex import domain, tasks, wrappers
+from mjx_dex.config import ConfigError
 from toy_tasks import FallingBall, PointReach
 
 
@@ -73,6 +74,43 @@ def test_staggered_starts_spread_the_first_time_outs_and_leave_later_episodes_wh
     assert "staggered_starts" not in domain.WrapperConfig().wrap_kwargs(None)
     with pytest.raises(ValueError, match="staggered_starts needs an EpisodeWrapper"):
         wrappers.AutoReset(PointReach(), staggered_starts=True)
+
+
+class HitReach(PointReach):
+    """PointReach whose metric ``hit`` is 1 at a step whose action is positive."""
+
+    def reset(self, rng):
+        state = super().reset(rng)
+        return state.replace(metrics={**state.metrics, "hit": jnp.zeros((), jnp.float32)})
+
+    def step(self, state, action):
+        state = super().step(state, action)
+        return state.replace(metrics={**state.metrics, "hit": (action[0] > 0).astype(jnp.float32)})
+
+
+def test_the_rate_switch_latches_on_the_running_rate_of_finished_episodes():
+    """Episodes of one step, 4 environments, decay 0.5, min 5 episodes, rate 0.75, by hand:
+    hits 2/4: E = 4, H = 2 (E < 5); hits 4/4: E = 6, H = 5, 5/6 >= 0.75, switched;
+    hits 0/4: E = 7, H = 2.5, still switched (latched)."""
+    switch = {"metric": "hit", "rate": 0.75, "decay": 0.5, "min_episodes": 5}
+    env = wrappers.wrap_for_training(HitReach(), episode_length=1, rate_switch=switch)
+    state = env.reset(jax.random.split(jax.random.PRNGKey(3), 4))
+    assert float(jnp.max(state.metrics["curriculum/switched"])) == 0.0
+    signs = jnp.array([[1.0, 1.0, -1.0, -1.0], [1.0, 1.0, 1.0, 1.0], [-1.0, -1.0, -1.0, -1.0]])
+    _, states = rollout(env, state, 0.01 * signs[..., None])
+    np.testing.assert_array_equal(states.done, 1.0)
+    np.testing.assert_allclose(states.metrics["curriculum/episodes"][:, 0], [4, 6, 7])
+    np.testing.assert_allclose(states.metrics["curriculum/rate"][:, 0], [0.5, 5 / 6, 2.5 / 7], rtol=1e-6)
+    np.testing.assert_array_equal(states.metrics["curriculum/switched"], [[0] * 4, [1] * 4, [1] * 4])
+    config = domain.WrapperConfig(switch_metric="hit", switch_rate=0.75, switch_decay=0.5, switch_min_episodes=5)
+    assert config.wrap_kwargs(None) == {"rate_switch": switch}
+    assert "rate_switch" not in domain.WrapperConfig().wrap_kwargs(None)
+    with pytest.raises(ValueError, match="no metric 'lift'"):
+        wrappers.wrap_for_training(HitReach(), episode_length=1, rate_switch={**switch, "metric": "lift"}).reset(
+            jax.random.split(jax.random.PRNGKey(0), 2))
+    for field, bad in (("switch_rate", 0.0), ("switch_decay", 1.0), ("switch_min_episodes", 0.0)):
+        with pytest.raises(ConfigError, match=field):
+            domain.WrapperConfig(switch_metric="hit", **{field: bad})
 
 
 def test_divergence_guard_resets_only_the_diverged_env_and_counts_it():

@@ -50,7 +50,7 @@ class Transition(NamedTuple):
 
 
 def wrapper_kwargs(task: Env) -> dict:
-    """``wrappers.wrap_for_training``'s arguments (``wrap_task``'s, and ``staggered_starts``) from the
+    """``wrappers.wrap_for_training``'s arguments (``wrap_task``'s, ``staggered_starts``, ``rate_switch``) from the
     task config's ``wrappers`` section (``mjx_dex.domain.WrapperConfig``); none for a task without one."""
     config = getattr(getattr(task, "config", None), "wrappers", None)
     return {} if config is None else config.wrap_kwargs(task.mj_model)
@@ -63,6 +63,7 @@ def make_envs(task: Env, episode_length: int, around_actions: Callable[[Env], En
     kwargs = wrapper_kwargs(task)
     train_env = wrap_for_training(task, episode_length, around_actions=around_actions, **kwargs)
     kwargs.pop("staggered_starts", None)  # evaluation episodes start at step 0
+    kwargs.pop("rate_switch", None)  # and never switch a curriculum
     eval_env = VmapWrapper(EpisodeWrapper(wrap_task(task, **kwargs), episode_length))
     return train_env, eval_env
 
