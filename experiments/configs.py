@@ -316,6 +316,10 @@ def pirl():
         bc=BCConfig(num_iterations=100, batch_size=512, num_eval_envs=256),
         residual_ppo=ResidualPPOConfig(**{**residual_fields, "init_action_std": 0.3}, residual_scale=0.5),
         ppo=ppo,
+        # PPO at the project's best known settings for space_grasp, so the table says what PPO can do here:
+        # the quickstart's (128x128 swish, lr 1e-3, 4096 envs), which took space_grasp without perturbation
+        # from 0 to 1.0 success in 13M env steps (one H200, docs/results/quickstart)
+        ppo_quickstart=PPOConfig(**QUICKSTART_PPO, **{**QUICKSTART_SIZES["gpu"], "num_iterations": 1}),
         run=RunConfig(num_seeds=3, eval_every=10, checkpoint_every=50),
         env_steps=10_000_000,
     )

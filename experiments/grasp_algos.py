@@ -38,6 +38,10 @@ privileged critics for SAC and PPO (``--sac.value_obs_key privileged_state
 --ppo.value_obs_key privileged_state``) or with the object's state for every network
 (``--task.observation state`` and every ``*_obs_key`` set to ``state``, the ablation of
 a hand told the object's pose) stays possible; the report names each agent's inputs.
+
+Actions (``action_lines``): SAC and PPO act on the task's 5 continuous increments, DQN on
+its 11 discrete primitives of the same controls; the paper names one 5-dimensional action
+space and no discretisation, and the report says what that can change.
 """
 
 import dataclasses
@@ -54,6 +58,7 @@ from mjx_dex.agents.sac import SACConfig
 from mjx_dex.config import check
 from mjx_dex.experiments import report, runner
 from mjx_dex.experiments.configs import Experiment, RunConfig
+from mjx_dex.tasks.prosthetic_grasp import DISCRETE_ACTION_NAMES
 
 AGENTS = ("sac", "ppo", "dqn")
 PAPER_SUCCESS = {"sac": 0.990, "ppo": 0.821, "dqn": 0.602}
@@ -226,6 +231,27 @@ def anova_and_tukey(groups: dict[str, np.ndarray]) -> tuple[str, list[str]]:
     return line, rows
 
 
+def action_lines(agents: tuple[str, ...]) -> list[str]:
+    """What each agent's action is, and why DQN's may explain a success above the paper's."""
+    primitives = ", ".join(DISCRETE_ACTION_NAMES)
+    lines = [f"- {agent}: the 5 continuous increments (wrist x, y, z, yaw, closure), each in [-1, 1] of its step size"
+             for agent in agents if agent != "dqn"]  # fmt: skip
+    if "dqn" in agents:
+        lines += [
+            f"- dqn: {len(DISCRETE_ACTION_NAMES)} discrete primitives of the same 5 controls ({primitives}), each a "
+            "full-scale increment of one control (stay: none), from the task's `discrete_actions`.",
+            "",
+            "The paper gives one 5-dimensional action space for all three algorithms and does not say how DQN, which "
+            "needs discrete actions, acted on it. Ours acts on one full step of one control at a time, the axis-aligned "
+            "moves a grasp is made of (over the object, down, close, up), and explores by choosing among 11 such moves; "
+            "a coarser or joint discretisation, or a DQN that must search more actions, would act and explore worse. "
+            "That difference in the action set, not in the learner, is a reason DQN's success here need not match the "
+            "paper's 0.602; an arm on a 5-primitive set would need primitives the paper does not name (5 cannot cover the "
+            "lateral moves, descent, closure and lift one by one), so none is run.",
+        ]  # fmt: skip
+    return lines
+
+
 def write_report(experiment_dir: str, config: GraspAlgosExperiment) -> str:
     results = {}
     for agent, factor, experiment in config.runs():
@@ -269,6 +295,7 @@ def write_report(experiment_dir: str, config: GraspAlgosExperiment) -> str:
         lines.append(f"- {agent}: {inputs}")
     if len({config.critic_input(agent) for agent in config.agents}) > 1:
         lines.append("- The critics read different inputs: the comparison is then also one of critic inputs.")
+    lines += ["", "## What each agent acts on", ""] + action_lines(config.agents)
     lines += ["", "## Updates of each agent", "",
               "Replay ratio = sampled transitions per collected one; UTD (update-to-data) = gradient steps per env step.", ""]
     updates = [(agent, run_name(1.0), config.agent_config(agent, 1.0)) for agent in config.agents]

@@ -7,10 +7,15 @@ A ``PirlExperiment`` runs, in ``EXPERIMENT_DIR``:
    successful ones kept: the stand-in for the paper's teleoperated demonstrations;
 2. ``bc/``: behaviour cloning on them (``mjx_dex.agents.bc``, the paper's 15-128-64
    MLP), ``run.num_seeds`` seeds;
-3. ``residual_ppo/``: PPO-GS, PPO learning a residual added to the frozen BC policy of
-   ``bc`` seed ``residual_ppo.base_policy_seed`` (``mjx_dex.agents.residual_ppo``),
-   with the task's staged reward, ``env_steps`` per seed;
-4. ``ppo/``: PPO from scratch with the same budget and networks.
+3. ``residual_ppo/base_K/`` for each BC seed index K: PPO-GS, PPO learning a residual
+   added to the frozen BC policy of ``bc`` seed K (``mjx_dex.agents.residual_ppo``), with
+   the task's staged reward, ``env_steps``, seed ``run.seed + K`` (BC's K-th seed), so
+   that each residual seed is paired with the base it corrects. The frozen base is a
+   constant of the compiled program, hence one run (one compilation) per base;
+4. ``ppo/``: PPO from scratch with the same budget and the paper's networks;
+5. ``ppo_quickstart/``: PPO from scratch with the same budget at the best settings the
+   project knows for ``space_grasp`` (the quickstart's), so that the table says what PPO
+   can do on this task and not only what the paper's settings do.
 
 Every method is trained and evaluated on ``task``, whose reset draws a perturbation
 level per episode from ``task.perturbation_levels`` (multiples of the tool's position
@@ -18,17 +23,16 @@ and orientation noise), so each final evaluation (the agent's ``num_eval_envs``
 episodes per seed, deterministic policy, ``eval.csv``) gives the success rate per
 level (``eval/success/level_K`` over ``eval/perturbation/level_K``) without another
 compiled program. ``report.md``: success per method overall and per level (mean over
-seeds ± 95% CI) beside the paper's (PIRL 89.5%, BC 75.0%), the success-vs-perturbation
-plot and the training curves. ``--resume EXPERIMENT_DIR`` continues in chunks
+seeds ± 95% CI) beside the paper's (PIRL 89.5%, BC 75.0%), the paired difference residual
+PPO - BC per seed with its 95% paired-t CI beside the paper's +0.145, the
+success-vs-perturbation plot and the training curves. ``--resume EXPERIMENT_DIR`` continues in chunks
 (``run.stop_after_s``); a finished run directory counts without its checkpoints
 (``runner.holds_final_evaluation``), so runs trained elsewhere merge by copying.
 
 Reading of the paper: its demonstrations are teleoperated under nominal conditions
 and its tests perturb the target pose at random; here the demonstrations come from
 the perturbation levels of ``demos.task`` (default: the smallest) and the learners
-train and are tested on all levels of ``task``. All residual-PPO seeds share one BC
-base policy (one seed of ``bc``), since the frozen base is part of the compiled
-program; the report gives that seed's own success beside the BC mean.
+train and are tested on all levels of ``task``.
 
 Its demonstrations are noisy and late (Table 5): the expert here acts 1 control step
 (50 ms) late and perceives the handle with 2.3 mm and 0.05 rad of error
@@ -61,7 +65,8 @@ from mjx_dex.config import check
 from mjx_dex.experiments import collect_demos, report, runner
 from mjx_dex.experiments.configs import Experiment, RunConfig
 
-METHODS = ("bc", "residual_ppo", "ppo")
+METHODS = ("bc", "residual_ppo", "ppo", "ppo_quickstart")
+"""In training order; residual_ppo is one run per BC seed (``PirlExperiment.runs``)."""
 PAPER_SUCCESS = {"bc": 0.750, "residual_ppo": 0.895}
 """Grasp success under random target-pose perturbation in [li2025pirl] (PIRL = BC + residual PPO)."""
 
@@ -75,7 +80,9 @@ class PirlExperiment:
                          "to train BC on a file of yours: quickstart --task_name space_grasp --agent_name bc --agent.demos_path FILE",
         "demos.output_path": "the demonstrations are written to EXPERIMENT_DIR/demos/demos.npz",
         "residual_ppo.base_policy_dir": "residual PPO acts around this experiment's BC policy, EXPERIMENT_DIR/bc",
-        **{f"{name}.num_iterations": "the iterations come from the budget: set --env_steps" for name in ("ppo", "residual_ppo")},
+        "residual_ppo.base_policy_seed": "residual run base_K acts around BC seed K, one run per BC seed",
+        **{f"{name}.num_iterations": "the iterations come from the budget: set --env_steps"
+           for name in ("ppo", "residual_ppo", "ppo_quickstart")},
     }  # fmt: skip
     """Fields ``runs`` overwrites (``experiments.run`` refuses them on the command line)."""
 
@@ -85,6 +92,9 @@ class PirlExperiment:
     bc: BCConfig
     residual_ppo: ResidualPPOConfig
     ppo: PPOConfig
+    """PPO from scratch with the paper's networks (Table 2)."""
+    ppo_quickstart: PPOConfig
+    """PPO from scratch at the quickstart's settings (module docstring)."""
     run: RunConfig
     env_steps: int = 20_000_000
     """Environment steps per seed of residual PPO and of PPO from scratch."""
@@ -97,11 +107,13 @@ class PirlExperiment:
               f"{self.task.action_repeat}, got {self.demos.task.action_repeat}")  # fmt: skip
 
     def smoke(self) -> "PirlExperiment":
-        """Seconds on a CPU: short episodes for the learners, a few expert episodes, tiny agents."""
+        """Seconds on a CPU: short episodes for the learners, a few expert episodes, tiny agents,
+        one seed (so one residual run; each further BC seed would compile another residual
+        program), and ``ppo_quickstart`` at ``ppo``'s smoke size (the same compiled trainer)."""
         task = dataclasses.replace(self.task, episode_length=10)
         return dataclasses.replace(
             self, task=task, demos=self.demos.smoke(), bc=self.bc.smoke(), residual_ppo=self.residual_ppo.smoke(),
-            ppo=self.ppo.smoke(), env_steps=64, run=dataclasses.replace(self.run, eval_every=1, checkpoint_every=1, num_seeds=2, filmstrip=False),
+            ppo=self.ppo.smoke(), ppo_quickstart=self.ppo.smoke(), env_steps=64, run=dataclasses.replace(self.run, eval_every=1, checkpoint_every=1, num_seeds=1, filmstrip=False),
         )  # fmt: skip
 
     def finished(self, experiment_dir: str) -> bool:
@@ -109,18 +121,29 @@ class PirlExperiment:
         return runner.all_finished([(os.path.join(experiment_dir, m), e) for m, e in self.runs(experiment_dir)])
 
     def runs(self, experiment_dir: str) -> list[tuple[str, Experiment]]:
-        """(method, Experiment) in training order; the paths inside depend on ``experiment_dir``."""
+        """(run name, Experiment) in training order (``METHODS``; ``residual_ppo/base_K`` for each
+        BC seed index K, seed ``run.seed + K``, one seed); the paths inside depend on ``experiment_dir``."""
         def budget(agent):
             return dataclasses.replace(agent, num_iterations=max(1, self.env_steps // agent.env_steps_per_iteration))
 
+        def experiment(run_name, agent_name, agent, run):
+            return run_name, Experiment(name=f"{self.name}/{run_name}", task_name="space_grasp", task=self.task,
+                                        agent_name=agent_name, agent=agent, run=run)  # fmt: skip
+
         bc = dataclasses.replace(self.bc, demos_path=os.path.join(experiment_dir, "demos", "demos.npz"))
         residual = budget(dataclasses.replace(self.residual_ppo, base_policy_dir=os.path.join(experiment_dir, "bc")))
-        agents = {"bc": bc, "residual_ppo": residual, "ppo": budget(self.ppo)}
-        return [
-            (method, Experiment(name=f"{self.name}/{method}", task_name="space_grasp", task=self.task, agent_name=method,
-                                agent=agents[method], run=self.run))  # fmt: skip
-            for method in METHODS
+        residual_runs = [
+            experiment(f"residual_ppo/base_{k}", "residual_ppo", dataclasses.replace(residual, base_policy_seed=k),
+                       dataclasses.replace(self.run, seed=self.run.seed + k, num_seeds=1))  # fmt: skip
+            for k in range(self.run.num_seeds)
         ]
+        return [experiment("bc", "bc", bc, self.run), *residual_runs, experiment("ppo", "ppo", budget(self.ppo), self.run),
+                experiment("ppo_quickstart", "ppo", budget(self.ppo_quickstart), self.run)]  # fmt: skip
+
+
+def method_of(run_name: str) -> str:
+    """The method (``METHODS``) a run of ``PirlExperiment.runs`` belongs to."""
+    return run_name.split("/")[0]
 
 
 def run(config: PirlExperiment, resume: str | None = None) -> str:
@@ -154,17 +177,36 @@ def nan_mean(values: np.ndarray) -> float:
     return float(finite.mean()) if finite.size else float("nan")
 
 
+def method_rows(experiment_dir: str, config: PirlExperiment) -> dict[str, list[dict]]:
+    """Each method's final evaluation rows, its runs pooled (residual_ppo's one run per base),
+    for the methods whose every run has finished."""
+    pooled, unfinished = {}, set()
+    for run_name, experiment in config.runs(experiment_dir):
+        rows = runner.final_rows(os.path.join(experiment_dir, run_name), experiment)
+        if rows is None:
+            unfinished.add(method_of(run_name))
+        else:
+            pooled.setdefault(method_of(run_name), []).extend(rows)
+    return {method: rows for method, rows in pooled.items() if method not in unfinished}
+
+
+def success_by_seed(rows: list[dict]) -> dict[int, float]:
+    """``eval/success`` of final evaluation rows by their seed (BC seed K and the residual run
+    around it share seed run.seed + K, so these pair)."""
+    return {int(r["seed"]): r["eval/success"] for r in rows}
+
+
 def write_report(experiment_dir: str, config: PirlExperiment) -> str:
     levels = config.task.perturbation_levels
-    results, curves = {}, {}
-    for method, experiment in config.runs(experiment_dir):
-        run_dir = os.path.join(experiment_dir, method)
-        rows = runner.final_rows(run_dir, experiment)
-        if rows is not None:
-            results[method] = per_level_success(rows, len(levels))
-        if method != "bc" and os.path.exists(os.path.join(run_dir, "eval.csv")):
-            curves[method] = report.read_csv(os.path.join(run_dir, "eval.csv"))
-    task = config.task
+    finals = method_rows(experiment_dir, config)
+    results = {method: per_level_success(rows, len(levels)) for method, rows in finals.items()}
+    curves = {}
+    for run_name, _ in config.runs(experiment_dir):
+        path = os.path.join(experiment_dir, run_name, "eval.csv")
+        if method_of(run_name) != "bc" and os.path.exists(path):
+            curves.setdefault(method_of(run_name), []).extend(report.read_csv(path))
+    task, ppo, quick = config.task, config.ppo, config.ppo_quickstart
+    networks = lambda c: f"{'x'.join(map(str, c.policy_hidden_sizes))} {c.activation}, lr {c.learning_rate:g}, {c.num_envs} envs x {c.unroll_length}"
     lines = [
         f"# {config.name}", "",
         f"space_grasp; tool position noise +-{task.position_noise_m} m per axis and orientation noise +-"
@@ -175,6 +217,9 @@ def write_report(experiment_dir: str, config: PirlExperiment) -> str:
         "Success: mean over seeds ± 95% confidence interval (Student t).", "",
         f"Decisions: action_repeat {task.action_repeat} control steps of {task.ctrl_dt_s} s per action, for the learners "
         f"and the demonstrations (paper: 25, 1.25 s). Demonstrations: {collect_demos.noise_models(config.demos)}.", "",
+        "residual_ppo: one run per BC seed, each acting around its own base (seed K's residual corrects BC seed K). "
+        f"ppo: the paper's networks ({networks(ppo)}); ppo_quickstart: the quickstart's settings, the best the project "
+        f"knows for this task ({networks(quick)}); both from scratch with the same budget.", "",
     ]  # fmt: skip
     summary_path = os.path.join(experiment_dir, "demos", "summary.json")
     if os.path.exists(summary_path):
@@ -192,12 +237,13 @@ def write_report(experiment_dir: str, config: PirlExperiment) -> str:
                      f"{PAPER_SUCCESS[method]:.3f}" if method in PAPER_SUCCESS else "-"]  # fmt: skip
             cells += ["-" if np.all(np.isnan(row)) else f"{nan_mean(row):.3f}" for row in per_level]
             lines.append(f"| {method} | " + " | ".join(cells) + " |")
-        if "bc" in results:
-            seed = config.residual_ppo.base_policy_seed
-            lines += ["", f"The residual runs' base is BC seed {seed}: success {results['bc'][0][seed]:.3f}."]
-        if "bc" in results and "residual_ppo" in results:
-            gain = results["residual_ppo"][0].mean() - results["bc"][0].mean()
-            lines += [f"Residual PPO minus BC: {gain:+.3f} (paper: +0.145)."]
+        if "bc" in finals and "residual_ppo" in finals:
+            paired = report.paired_difference(success_by_seed(finals["residual_ppo"]), success_by_seed(finals["bc"]))
+            per_seed = ", ".join(f"seed {s}: {d:+.3f}" for s, d in zip(paired["seeds"], paired["differences"]))
+            interval = (f"{paired['mean']:+.3f} [{paired['mean'] - paired['ci']:+.3f}, {paired['mean'] + paired['ci']:+.3f}]"
+                        if np.isfinite(paired["ci"]) else f"{paired['mean']:+.3f} (one pair: no interval)")  # fmt: skip
+            lines += ["", f"Residual PPO minus its own BC base, paired by seed ({per_seed}): {interval} "
+                      f"(mean [95% paired-t interval]; paper: +0.145, BC 0.750 to PIRL 0.895)."]  # fmt: skip
         lines.append("")
         report.plot_lines(
             {m: (list(levels), [nan_mean(r) for r in per_level]) for m, (_, per_level) in results.items()},
@@ -208,7 +254,7 @@ def write_report(experiment_dir: str, config: PirlExperiment) -> str:
         metrics = [m for m in ("eval/success", "eval/episode/return", "eval/phase") if m in next(iter(curves.values()))[0]]
         report.plot_comparison(curves, metrics, os.path.join(experiment_dir, "training.png"), f"{config.name}: training")
         lines += ["![training curves](training.png)", ""]
-    lines += report.filmstrip_lines(experiment_dir, {m: os.path.join(experiment_dir, m) for m, _ in config.runs(experiment_dir)})
+    lines += report.filmstrip_lines(experiment_dir, {name: os.path.join(experiment_dir, name) for name, _ in config.runs(experiment_dir)})
     path = os.path.join(experiment_dir, "report.md")
     with open(path, "w") as f:
         f.write("\n".join(lines) + "\n")

@@ -140,6 +140,8 @@ def test_an_unknown_field_is_refused_with_the_closest_known_name():
         ("kinesthetic", "agent.pca_input_size"),
         ("pirl", "bc.demos_path"),
         ("pirl", "residual_ppo.base_policy_dir"),
+        ("pirl", "residual_ppo.base_policy_seed"),
+        ("pirl", "ppo_quickstart.num_iterations"),
         ("needle", "ppo.num_iterations"),
     ],
 )

@@ -121,6 +121,10 @@ def test_report_tables_from_recorded_final_evaluations(tmp_path):
     assert "| sac | 0.900 | 0.800 | 0.900 | 0.050 |" in report
     assert "| ppo | 0.600 | 0.200 | 0.400 | 0.300 |" in report
     assert "| dqn | 0.500 | - | - | - |" in report
+    # what each agent acts on: the 5 increments, or DQN's 11 primitives and why they matter
+    assert "- sac: the 5 continuous increments" in report and "- ppo: the 5 continuous increments" in report
+    assert "- dqn: 11 discrete primitives of the same 5 controls (+x, -x, +y, -y, up, down, rotate+, rotate-, close, open, stay)" in report
+    assert "does not say how DQN" in report and "so none is run" in report
 
 
 def test_every_agent_trains_and_is_reported(experiment_dir):

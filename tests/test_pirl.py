@@ -5,8 +5,10 @@ The smoke experiment collects its demonstrations with the noise models on; their
 which compiles in a second (test_space_grasp checks what the pose error means to the
 space_grasp expert)."""
 
+import csv
 import dataclasses
 import json
+import os
 
 import jax
 import jax.numpy as jnp
@@ -19,7 +21,7 @@ from mjx_dex.agents import acting
 from mjx_dex.config import ConfigError
 from mjx_dex.experiments import configs
 from mjx_dex.experiments.collect_demos import expert_rollout
-from mjx_dex.experiments.pirl import per_level_success
+from mjx_dex.experiments.pirl import METHODS, method_rows, per_level_success, success_by_seed, write_report
 from mjx_dex.experiments.run import main
 from mjx_dex.experiments.runner import final_rows
 
@@ -86,19 +88,55 @@ def test_the_smoke_run_collects_demonstrations_fitting_the_task(experiment_dir):
 
 def test_every_method_finishes_and_the_report_compares_them(experiment_dir):
     config = configs.smoke(configs.pirl())
-    for method, experiment in config.runs(str(experiment_dir)):
-        rows = final_rows(str(experiment_dir / method), experiment)
-        assert rows is not None and len(rows) == config.run.num_seeds, method
+    for run_name, experiment in config.runs(str(experiment_dir)):
+        rows = final_rows(str(experiment_dir / run_name), experiment)
+        assert rows is not None and len(rows) == experiment.run.num_seeds, run_name
+    finals = method_rows(str(experiment_dir), config)
+    assert sorted(finals) == sorted(METHODS)
+    for method, rows in finals.items():
         overall, per_level = per_level_success(rows, len(config.task.perturbation_levels))
-        assert overall.shape == (2,) and per_level.shape == (len(config.task.perturbation_levels), 2)
+        assert overall.shape == (1,) and per_level.shape == (len(config.task.perturbation_levels), 1), method
+    # the residual run's seed is its base's: BC seed K and residual_ppo/base_K pair
+    assert sorted(success_by_seed(finals["residual_ppo"])) == sorted(success_by_seed(finals["bc"])) == [0]
     report = (experiment_dir / "report.md").read_text()
-    for text in ("| bc |", "| residual_ppo |", "| ppo |", "paper: +0.145", "0.895", "level x"):
+    for text in ("| bc |", "| residual_ppo |", "| ppo |", "| ppo_quickstart |", "paired by seed (seed 0: ", "(one pair: no interval)", "paper: +0.145",
+                 "0.895", "level x"):  # fmt: skip
         assert text in report, text
     assert (experiment_dir / "success_vs_perturbation.png").exists() and (experiment_dir / "training.png").exists()
 
 
+def test_the_report_pairs_each_residual_seed_with_its_own_base(tmp_path):
+    """Hand-made final evaluations: BC seeds 0.9 / 0.6 / 0.7, the residual run around each base
+    +0.05 / +0.30 / +0.10 above it: paired mean +0.150, t(0.975, 2) x sd / sqrt(3) = 0.329."""
+    config = configs.pirl()
+    runs = dict(config.runs(str(tmp_path)))
+    assert [name for name in runs] == ["bc", "residual_ppo/base_0", "residual_ppo/base_1", "residual_ppo/base_2", "ppo", "ppo_quickstart"]
+    for k in range(3):
+        residual = runs[f"residual_ppo/base_{k}"]
+        assert (residual.agent.base_policy_seed, residual.run.seed, residual.run.num_seeds) == (k, k, 1)
+    bc, gain = {0: 0.9, 1: 0.6, 2: 0.7}, {0: 0.05, 1: 0.30, 2: 0.10}
+
+    def write(run_name, successes):
+        last = runs[run_name].agent.num_iterations
+        rows = [{"iteration": last, "env_steps": 1, "seed": seed, "eval/success": value,
+                 **{f"eval/{kind}/level_{i}": 0.0 for kind in ("success", "perturbation") for i in range(4)}}
+                for seed, value in successes.items()]  # fmt: skip
+        os.makedirs(tmp_path / run_name)
+        with open(tmp_path / run_name / "eval.csv", "w", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+            writer.writeheader()
+            writer.writerows(rows)
+
+    write("bc", bc)
+    for k in range(3):
+        write(f"residual_ppo/base_{k}", {k: bc[k] + gain[k]})
+    report = open(write_report(str(tmp_path), config)).read()
+    assert "paired by seed (seed 0: +0.050, seed 1: +0.300, seed 2: +0.100): +0.150 [-0.179, +0.479]" in report
+    assert "| residual_ppo | 0.883 ± " in report and "| ppo |" not in report  # ppo has not run: no row
+
+
 def test_residual_ppo_saves_the_superimposed_policy(experiment_dir):
-    residual = policy.load(str(experiment_dir / "residual_ppo"), seed=1)
+    residual = policy.load(str(experiment_dir / "residual_ppo" / "base_0"), seed=0)
     base = policy.load(str(experiment_dir / "bc"), seed=0)
     assert residual.agent_name == "residual_ppo" and base.agent_name == "bc"
     obs = {"state": np.zeros((3, 15), np.float32), "privileged_state": np.zeros((3, 53), np.float32)}
