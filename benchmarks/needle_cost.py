@@ -165,7 +165,7 @@ def main(argv=None) -> None:
     for iterations, tolerance in variants:
         mj_model = copy.deepcopy(task.mj_model)
         mj_model.opt.iterations, mj_model.opt.tolerance = iterations, tolerance
-        mjx_model = mjx.put_model(mj_model)
+        mjx_model = mjx.put_model(mj_model, impl="jax")
         program = physics_program(mjx_model, config.n_substeps, args.control_steps)
         counting = solver_iterations(mjx_model, config.n_substeps, args.control_steps)
         row = {"iterations": iterations, "tolerance": tolerance, "model_default": (iterations, tolerance) == own}
