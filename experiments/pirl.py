@@ -196,6 +196,12 @@ def success_by_seed(rows: list[dict]) -> dict[int, float]:
     return {int(r["seed"]): r["eval/success"] for r in rows}
 
 
+def networks(agent: PPOConfig) -> str:
+    """A PPO config's settings as the report names them: policy sizes, activation, learning rate, batch shape."""
+    return (f"{'x'.join(map(str, agent.policy_hidden_sizes))} {agent.activation}, lr {agent.learning_rate:g}, "
+            f"{agent.num_envs} envs x {agent.unroll_length}")  # fmt: skip
+
+
 def write_report(experiment_dir: str, config: PirlExperiment) -> str:
     levels = config.task.perturbation_levels
     finals = method_rows(experiment_dir, config)
@@ -206,7 +212,6 @@ def write_report(experiment_dir: str, config: PirlExperiment) -> str:
         if method_of(run_name) != "bc" and os.path.exists(path):
             curves.setdefault(method_of(run_name), []).extend(report.read_csv(path))
     task, ppo, quick = config.task, config.ppo, config.ppo_quickstart
-    networks = lambda c: f"{'x'.join(map(str, c.policy_hidden_sizes))} {c.activation}, lr {c.learning_rate:g}, {c.num_envs} envs x {c.unroll_length}"
     lines = [
         f"# {config.name}", "",
         f"space_grasp; tool position noise +-{task.position_noise_m} m per axis and orientation noise +-"
