@@ -49,38 +49,24 @@ import jax.numpy as jnp
 BATCHES = ("resting", "pinching", "held_up", "one_pinching", "random")
 
 
-def expert_states(task, num_envs: int, expert_steps: int, seed: int):
-    """``num_envs`` states after ``expert_steps`` steps of the noise-free expert, and the share holding the needle."""
+def states_after(task, num_envs: int, steps: int, seed: int, act):
+    """``num_envs`` task states after ``steps`` steps from reset of ``act(state, key) -> action``
+    (one environment, vmapped; each step's key folded from the environment's)."""
     keys = jax.random.split(jax.random.PRNGKey(seed), num_envs)
 
     def run(keys):
-        state = jax.vmap(task.reset)(keys)
-
         def step(state, t):
-            actions = jax.vmap(task.expert_action)(state, jax.vmap(lambda k: jax.random.fold_in(k, t))(keys))
-            return jax.vmap(task.step)(state, actions), None
+            step_keys = jax.vmap(lambda k: jax.random.fold_in(k, t))(keys)
+            return jax.vmap(task.step)(state, jax.vmap(act)(state, step_keys)), None
 
-        state, _ = jax.lax.scan(step, state, jnp.arange(expert_steps))
-        return state
+        return jax.lax.scan(step, jax.vmap(task.reset)(keys), jnp.arange(steps))[0]
 
-    state = jax.jit(run)(keys)
-    return state.pipeline_state, float(jnp.mean(state.metrics["now/holding"]))
+    return jax.jit(run)(keys)
 
 
-def random_action_states(task, num_envs: int, steps: int, seed: int):
-    """``num_envs`` states after ``steps`` steps of clipped N(0, 0.5^2) actions from reset."""
-    keys = jax.random.split(jax.random.PRNGKey(seed), num_envs)
-
-    def run(keys):
-        state = jax.vmap(task.reset)(keys)
-
-        def step(state, t):
-            noise = jax.vmap(lambda k: jax.random.normal(jax.random.fold_in(k, t), (task.action_size,)))(keys)
-            return jax.vmap(task.step)(state, jnp.clip(0.5 * noise, -1.0, 1.0)), None
-
-        return jax.lax.scan(step, state, jnp.arange(steps))[0]
-
-    return jax.jit(run)(keys).pipeline_state
+def random_action(task):
+    """Clipped N(0, 0.5^2) actions: an untrained policy's exploration."""
+    return lambda state, key: jnp.clip(0.5 * jax.random.normal(key, (task.action_size,)), -1.0, 1.0)
 
 
 def physics_program(mjx_model, n_substeps: int, control_steps: int):
@@ -154,11 +140,15 @@ def main(argv=None) -> None:
     config = dataclasses.replace(configs.needle().lift_task, expert_noise=0.0)
     task = tasks.make("needle_lift", config=config)
     resting = jax.vmap(task.reset)(jax.random.split(jax.random.PRNGKey(args.seed), args.num_envs)).pipeline_state
-    pinching, pinch_holding = expert_states(task, args.num_envs, args.pinch_step, args.seed + 1)
-    held_up, held_holding = expert_states(task, args.num_envs, args.held_step, args.seed + 1)
-    one_pinching = jax.tree.map(lambda r, p: r.at[0].set(p[0]), resting, pinching)
-    random = random_action_states(task, args.num_envs, args.random_steps, args.seed + 2)
-    batches = {"resting": resting, "pinching": pinching, "held_up": held_up, "one_pinching": one_pinching, "random": random}
+    expert = {name: states_after(task, args.num_envs, steps, args.seed + 1, task.expert_action)
+              for name, steps in (("pinching", args.pinch_step), ("held_up", args.held_step))}  # fmt: skip
+    holding = {name: float(jnp.mean(state.metrics["now/holding"])) for name, state in expert.items()}
+    pinching = expert["pinching"].pipeline_state
+    batches = {
+        "resting": resting, "pinching": pinching, "held_up": expert["held_up"].pipeline_state,
+        "one_pinching": jax.tree.map(lambda r, p: r.at[0].set(p[0]), resting, pinching),
+        "random": states_after(task, args.num_envs, args.random_steps, args.seed + 2, random_action(task)).pipeline_state,
+    }  # fmt: skip
     own = (int(task.mj_model.opt.iterations), float(task.mj_model.opt.tolerance))
     variants = [own] + [(int(i), float(t)) for i, t in (v.split(":") for v in args.solver.split(",") if v)]
     rows = []
@@ -181,11 +171,11 @@ def main(argv=None) -> None:
         "device": jax.devices()[0].device_kind, "jax": jax.__version__, "mujoco": mujoco.__version__,
         "command": " ".join(["python benchmarks/needle_cost.py", *(argv if argv is not None else sys.argv[1:])]),
         "num_envs": args.num_envs, "pinch_step": args.pinch_step, "held_step": args.held_step,
-        "holding_share": {"pinching": pinch_holding, "held_up": held_holding},
+        "holding_share": holding,
         "n_substeps": config.n_substeps, "rows": rows,
     }  # fmt: skip
-    print(f"\n{args.num_envs} envs; holding the needle: {pinch_holding:.3f} of the pinching batch (expert step "
-          f"{args.pinch_step}), {held_holding:.3f} of the held_up batch (step {args.held_step})")
+    print(f"\n{args.num_envs} envs; holding the needle: {holding['pinching']:.3f} of the pinching batch (expert step "
+          f"{args.pinch_step}), {holding['held_up']:.3f} of the held_up batch (step {args.held_step})")
     print("Each cell: control steps/s (solver iterations per physics step: mean over environments / the batch's maximum)")
     print("| iterations | tolerance | " + " | ".join(BATCHES) + " | one_pinching / resting |")
     print("| ---: | ---: |" + " ---: |" * (len(BATCHES) + 1))

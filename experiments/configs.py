@@ -319,7 +319,7 @@ def pirl():
         # PPO at the project's best known settings for space_grasp, so the table says what PPO can do here:
         # the quickstart's (128x128 swish, lr 1e-3, 4096 envs), which took space_grasp without perturbation
         # from 0 to 1.0 success in 13M env steps (one H200, docs/results/quickstart)
-        ppo_quickstart=PPOConfig(**QUICKSTART_PPO, **{**QUICKSTART_SIZES["gpu"], "num_iterations": 1}),
+        ppo_quickstart=PPOConfig(**QUICKSTART_PPO, **QUICKSTART_SIZES["gpu"]),
         run=RunConfig(num_seeds=3, eval_every=10, checkpoint_every=50),
         env_steps=10_000_000,
     )

@@ -276,7 +276,7 @@ def switch_lines(config: NeedleExperiment, lift: NeedleConfig, lift_steps: int, 
               f"clock (step {lift.action_rate_start_step} of each environment).")  # fmt: skip
     if lift.sparse_switch == "step":
         return [f"{common} Switch: each environment's step clock reaching `sparse_from_step` = {lift.sparse_from_step} of "
-                f"its {lift_steps} steps ({switches.get('all seeds', (lift.sparse_from_step - 1) * config.ppo.num_envs):.0f} "
+                f"its {lift_steps} steps ({switch_env_steps(config, lift, [])['all seeds']:.0f} "
                 "env steps per seed, the dashed line). Its evaluation episodes start the clock afresh, so their returns are "
                 f"the dense set's (until step {lift.sparse_from_step} of an episode); its training curves below follow the "
                 "switch.", ""]  # fmt: skip
