@@ -22,6 +22,8 @@ most ``PACK_LIMIT_BYTES``) and ``--merge`` brings them into ``OUT``. A packed ru
 finished (its final evaluation beside its config) replaces the local copy of that run; an
 unfinished packed run is merged only where there is no local copy (it is trained again
 from its start there, as the experiments do for runs copied back without checkpoints).
+The report of each multi-run experiment that gained runs is then written again from all of
+its runs in ``OUT`` (the same report a GPU machine writes, pooling every machine's runs).
 
 At the start and the end it prints the progress table (done, partial or left, device
 seconds spent per experiment, and ``ESTIMATED_GPU_S``, rough figures for one H100 that say
@@ -223,9 +225,15 @@ def pack(out: str, path: str, limit_bytes: int = PACK_LIMIT_BYTES) -> int:
     return size
 
 
-def merge(path: str, out: str) -> dict[str, int]:
-    """Brings the pack ``path`` into ``out`` (module docstring); returns counts of what it did."""
-    counts = {"runs_replaced": 0, "runs_added": 0, "runs_kept": 0, "files_added": 0}
+def merge(path: str, out: str, smoke: bool = False) -> dict[str, int]:
+    """Brings the pack ``path`` into ``out`` (module docstring); returns counts of what it did.
+
+    Files outside runs (reports, figures) are added where ``out`` has none; the report of a
+    multi-run experiment that gained or replaced runs is then written again from all of its
+    runs in ``out`` (at ``smoke`` size or not, as they were trained), so it pools the runs of
+    every machine instead of showing the pack's or the old local view."""
+    counts = {"runs_replaced": 0, "runs_added": 0, "runs_kept": 0, "files_added": 0, "reports_written": 0}
+    changed = set()
     with tempfile.TemporaryDirectory() as staging:
         with tarfile.open(path) as tar:
             tar.extractall(staging, filter="data")
@@ -242,6 +250,7 @@ def merge(path: str, out: str) -> dict[str, int]:
             else:
                 counts["runs_added"] += 1
             shutil.copytree(source, target)
+            changed.add(rel.split(os.sep, 1)[0])
         for directory, _, files in os.walk(staging):
             rel_dir = os.path.relpath(directory, staging)
             if any(rel_dir == r or rel_dir.startswith(r + os.sep) for r in run_dirs):
@@ -261,7 +270,23 @@ def merge(path: str, out: str) -> dict[str, int]:
         state[name] = {"state": "done" if "done" in (mine["state"], entry["state"]) else entry["state"],
                        "seconds": mine["seconds"] + entry["seconds"]}  # fmt: skip
     write_state(out, state)
+    counts["reports_written"] = rewrite_reports(out, sorted(changed), smoke)
     return counts
+
+
+def rewrite_reports(out: str, names: list[str], smoke: bool) -> int:
+    """Writes again the report of each multi-run experiment of ``names`` in ``out``; returns how many."""
+    from mjx_dex.experiments.run import REPORTS
+
+    written = 0
+    for name in names:
+        if name not in configs.EXPERIMENTS:
+            continue
+        config = experiment_config(name, smoke, out, 0.0)
+        if type(config) in REPORTS:
+            REPORTS[type(config)](os.path.join(out, name), config)
+            written += 1
+    return written
 
 
 def finished_run(run_dir: str) -> bool:
@@ -290,7 +315,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.merge:
             if not os.path.isfile(args.merge) or not tarfile.is_tarfile(args.merge):
                 raise ValueError(f"--merge: {args.merge} is not a pack (a tar.gz written by --pack)")
-            print(f"merged {args.merge} into {args.out}: {merge(args.merge, args.out)}")
+            print(f"merged {args.merge} into {args.out}: {merge(args.merge, args.out, args.smoke)}")
             return 0
         config = ReproduceConfig(out=args.out, only=tuple(n for n in args.only.split(",") if n),
                                  stop_after_s=args.stop_after_s, smoke=args.smoke)  # fmt: skip

@@ -29,6 +29,12 @@ RUNNERS = {
     pirl.PirlExperiment: pirl.run, needle.NeedleExperiment: needle.run,
 }  # fmt: skip
 """The training function of each multi-run experiment's config type (an ``Experiment`` is ``runner.run``)."""
+REPORTS = {
+    comparison.ComparisonExperiment: comparison.write_report, kinesthetic.KinestheticExperiment: kinesthetic.write_report,
+    grasp_algos.GraspAlgosExperiment: grasp_algos.write_report, pirl.PirlExperiment: pirl.write_report,
+    needle.NeedleExperiment: needle.write_report,
+}  # fmt: skip
+"""The report of each multi-run experiment's config type, written from its directory's runs alone."""
 
 
 def enable_compilation_cache() -> None:

@@ -159,3 +159,26 @@ def test_a_batch_of_another_configuration_is_left_out_and_an_unfinished_seed_too
     text = open(comparison.write_report(str(directory), config)).read()
     assert "Left out (another configuration or batching than this comparison's): hand_block/single_composite/seeds_2-2" in text
     assert "| area under the return curve w.r.t. r_ext / budget | 2 |" in text  # the pairs both arms finished
+
+
+def test_merging_a_pack_rewrites_the_report_from_every_run_here(hand_made_comparison, tmp_path_factory, monkeypatch):
+    import shutil
+    import tarfile
+
+    from mjx_dex.experiments import comparison, reproduce
+
+    directory, config = hand_made_comparison
+    out = tmp_path_factory.mktemp("merged")
+    shutil.copytree(directory, out / "marl_vs_single", ignore=shutil.ignore_patterns("seeds_2-2"))
+    comparison.write_report(str(out / "marl_vs_single"), config)
+    assert "| multi_critic | 0, 1 |" in (out / "marl_vs_single" / "report.md").read_text()
+    pack = tmp_path_factory.mktemp("pack") / "result.tgz"
+    with tarfile.open(pack, "w:gz") as tar:  # another machine's seeds 2-2 of both arms and its older report
+        for agent in ("multi_critic", "single_composite"):
+            tar.add(directory / "hand_block" / agent / "seeds_2-2", f"marl_vs_single/hand_block/{agent}/seeds_2-2")
+        tar.add(out / "marl_vs_single" / "report.md", "marl_vs_single/report.md")
+    monkeypatch.setattr(reproduce, "experiment_config", lambda name, smoke, out, stop_after_s: config)
+    counts = reproduce.merge(str(pack), str(out))
+    assert counts["runs_added"] == 2 and counts["reports_written"] == 1
+    text = (out / "marl_vs_single" / "report.md").read_text()
+    assert "| multi_critic | 0, 1, 2 |" in text and "| single_composite | 0, 1, 2 |" in text
