@@ -137,6 +137,7 @@ def main(argv=None) -> None:
     from mjx_dex import tasks
     from mjx_dex.experiments import configs
 
+    began = time.perf_counter()
     config = dataclasses.replace(configs.needle().lift_task, expert_noise=0.0)
     task = tasks.make("needle_lift", config=config)
     resting = jax.vmap(task.reset)(jax.random.split(jax.random.PRNGKey(args.seed), args.num_envs)).pipeline_state
@@ -152,6 +153,14 @@ def main(argv=None) -> None:
     own = (int(task.mj_model.opt.iterations), float(task.mj_model.opt.tolerance))
     variants = [own] + [(int(i), float(t)) for i, t in (v.split(":") for v in args.solver.split(",") if v)]
     rows = []
+    result = {
+        "device": jax.devices()[0].device_kind, "jax": jax.__version__, "mujoco": mujoco.__version__,
+        "command": " ".join(["python benchmarks/needle_cost.py", *(argv if argv is not None else sys.argv[1:])]),
+        "num_envs": args.num_envs, "pinch_step": args.pinch_step, "held_step": args.held_step,
+        "holding_share": holding,
+        "n_substeps": config.n_substeps, "rows": rows,
+    }  # fmt: skip
+    print(f"batches ready: {time.perf_counter() - began:.1f} s", flush=True)
     for iterations, tolerance in variants:
         mj_model = copy.deepcopy(task.mj_model)
         mj_model.opt.iterations, mj_model.opt.tolerance = iterations, tolerance
@@ -166,14 +175,10 @@ def main(argv=None) -> None:
             row[f"{name}/iterations_batch"] = float(counts.max(axis=0).mean())
             row[f"{name}/batch_at_cap"] = float((counts.max(axis=0) >= iterations).mean())
         rows.append(row)
-        print(json.dumps(row), flush=True)
-    result = {
-        "device": jax.devices()[0].device_kind, "jax": jax.__version__, "mujoco": mujoco.__version__,
-        "command": " ".join(["python benchmarks/needle_cost.py", *(argv if argv is not None else sys.argv[1:])]),
-        "num_envs": args.num_envs, "pinch_step": args.pinch_step, "held_step": args.held_step,
-        "holding_share": holding,
-        "n_substeps": config.n_substeps, "rows": rows,
-    }  # fmt: skip
+        print(json.dumps(row), f"({time.perf_counter() - began:.1f} s)", flush=True)
+        if args.out:  # after every variant: a call cut by its limit keeps the rows it measured
+            with open(args.out, "w") as f:
+                json.dump(result, f, indent=2)
     print(f"\n{args.num_envs} envs; holding the needle: {holding['pinching']:.3f} of the pinching batch (expert step "
           f"{args.pinch_step}), {holding['held_up']:.3f} of the held_up batch (step {args.held_step})")
     print("Each cell: control steps/s (solver iterations per physics step: mean over environments / the batch's maximum)")
@@ -182,9 +187,6 @@ def main(argv=None) -> None:
     for r in rows:
         cells = [f"{r[b]:,.0f} ({r[f'{b}/iterations_mean']:.2f} / {r[f'{b}/iterations_batch']:.2f})" for b in BATCHES]
         print(f"| {r['iterations']} | {r['tolerance']:g} | " + " | ".join(cells) + f" | {r['one_pinching'] / r['resting']:.2f} |")
-    if args.out:
-        with open(args.out, "w") as f:
-            json.dump(result, f, indent=2)
 
 
 if __name__ == "__main__":
