@@ -180,7 +180,8 @@ class Trainer:
 
     def __init__(self, config):
         self.agent = build_agent(config)
-        parallel = DataParallel(self.agent, make_mesh(config.run.num_devices))
+        on_warp = getattr(config.task, "impl", "jax") == "warp"
+        parallel = DataParallel(self.agent, make_mesh(config.run.num_devices), vmap_init=on_warp)
         self.init, self.iteration, self.evaluate = parallel.init, parallel.iteration, parallel.evaluate
         self._parallel = parallel
         self._jitted = (parallel.iteration, parallel.evaluate)

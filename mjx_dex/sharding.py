@@ -56,9 +56,12 @@ class DataParallel:
     ``init`` maps over the seeds one at a time (``lax.map``) instead of vmapping: the
     networks' orthogonal initialisation is a QR decomposition, and its batched LAPACK call
     (one per layer, over the seed axis) never returned on jaxlib 0.10.2's CPU for the
-    quickstart's policy (72 inputs, 128 x 128, 3 seeds); the values are the same."""
+    quickstart's policy (72 inputs, 128 x 128, 3 seeds); the values are the same. With
+    ``vmap_init`` it vmaps instead: ``lax.map`` stacks every leaf over the seeds, and the
+    fields MJX's Warp implementation shares by the whole batch (its contact buffer) must keep
+    no seed axis, which only ``vmap`` respects (for tasks on ``impl="warp"``)."""
 
-    def __init__(self, agent, mesh: Mesh):
+    def __init__(self, agent, mesh: Mesh, vmap_init: bool = False):
         check_divisible(agent.config.num_envs, mesh, "agent.num_envs")
         self.mesh = mesh
 
@@ -69,7 +72,8 @@ class DataParallel:
             state, metrics = jax.vmap(agent.iteration)(state)
             return constrain(state), metrics
 
-        self.init = jax.jit(lambda keys: constrain(jax.lax.map(agent.init, keys)))
+        init_seeds = jax.vmap(agent.init) if vmap_init else lambda keys: jax.lax.map(agent.init, keys)
+        self.init = jax.jit(lambda keys: constrain(init_seeds(keys)))
         self.iteration = jax.jit(iteration)
         self.evaluate = jax.jit(jax.vmap(agent.evaluate))
         self._agent = agent

@@ -22,6 +22,7 @@ Conventions every task follows:
 """
 
 import dataclasses
+from typing import Literal
 
 import jax
 import mujoco
@@ -29,7 +30,15 @@ import numpy as np
 from brax.envs.base import Env, State
 from mujoco import mjx
 
-__all__ = ["State", "MjxTask", "carry_over", "check_action_shape", "observation_slices"]
+from mjx_dex.config import ConfigError, check
+
+__all__ = ["State", "MjxTask", "PhysicsConfig", "carry_over", "check_action_shape", "observation_slices", "put_model"]
+
+IMPLS = ("jax", "warp")
+"""MJX's physics implementations a task can run on (``PhysicsConfig.impl``)."""
+WARP_LACKS_CONTACTS = ("it reads each environment's contacts (mjx.Data.contact), which MJX's Warp implementation "
+                       "keeps in one buffer for the whole batch, without the environment's index under vmap")
+"""``MjxTask.WARP_LACKS`` of a task that reads contacts from ``mjx.Data``."""
 
 
 CURRICULUM_SWITCHED = "curriculum/switched"
@@ -59,8 +68,55 @@ def check_action_shape(action: jax.Array, action_size: int, task_name: str) -> N
         )
 
 
+@dataclasses.dataclass(frozen=True)
+class PhysicsConfig:
+    """The fields every task config has (each task's config subclasses this)."""
+
+    impl: Literal["jax", "warp"] = "jax"
+    """MJX's physics implementation: ``jax`` (MJX's own, on any JAX backend) or ``warp``
+    (MuJoCo Warp through MJX: a CUDA GPU, or the CPU for checking, with warp-lang installed,
+    ``pip install "mujoco-mjx[warp]"``). ``put_model`` refuses ``warp`` where it cannot run."""
+    warp_max_worlds: int = 32768
+    """``impl="warp"`` only: the most environments one batched step simulates, over every seed
+    of a run. MuJoCo Warp keeps the contacts of all of them in one buffer, sized here as this
+    many times the contacts one environment can have (MJX's JAX allocation for the model);
+    a larger batch is refused, since contacts past the buffer are dropped without an error."""
+
+    def __post_init__(self):
+        check(self.impl in IMPLS, "impl", f"{self.impl!r} is not one of {list(IMPLS)}")
+        check(self.warp_max_worlds >= 1, "warp_max_worlds", f"must be >= 1, got {self.warp_max_worlds}")
+
+
+def warp_unavailable() -> str:
+    """Why MJX's Warp implementation cannot run in this process ('' where it can)."""
+    from mujoco.mjx import warp as mjx_warp
+
+    if not mjx_warp.WARP_INSTALLED:
+        return 'warp-lang is not installed (pip install "mujoco-mjx[warp]")'
+    if jax.default_backend() not in ("gpu", "cpu"):
+        return f"JAX runs on {jax.default_backend()} here; MuJoCo Warp needs a CUDA GPU (or the CPU)"
+    return ""
+
+
+def put_model(mj_model: mujoco.MjModel, impl: str, task_name: str = "task") -> mjx.Model:
+    """``mj_model`` on the device under MJX's ``impl``; ``warp`` is refused, in one line naming
+    the reason, where it cannot run. Under ``warp`` the solver's iteration limits stay silent,
+    as under ``jax``: our models set ``opt.iterations`` low on purpose, and MuJoCo Warp would
+    print a warning from every physics step that reaches it."""
+    check(impl in IMPLS, "impl", f"{impl!r} is not one of {list(IMPLS)}")
+    if impl == "jax":
+        return mjx.put_model(mj_model, impl="jax")
+    if reason := warp_unavailable():
+        raise ConfigError(f"invalid config value for 'impl': {task_name} cannot run on 'warp' here: {reason}; use impl='jax'")
+    from mujoco.mjx.third_party import mujoco_warp
+
+    model = mjx.put_model(mj_model, impl="warp")
+    limits = mujoco_warp.OverflowType.ITERATIONS | mujoco_warp.OverflowType.LS_ITERATIONS
+    return model.tree_replace({"opt._impl.warn_overflow": int(model.opt._impl.warn_overflow) & ~int(limits)})
+
+
 class MjxTask(Env):
-    """Base for tasks simulated with MJX (``impl="jax"``).
+    """Base for tasks simulated with MJX under their config's ``impl`` (``PhysicsConfig``).
 
     Subclasses set ``name`` and call ``_load_model`` in ``__init__``; they implement
     ``reset``, ``step`` and ``observation_size``. The task is immutable after
@@ -70,10 +126,37 @@ class MjxTask(Env):
     """
 
     name: str = "task"
+    WARP_LACKS: str = ""
+    """What this task needs that MJX's Warp implementation does not give ('' if nothing): a
+    task that sets it refuses ``impl="warp"`` naming it."""
 
     def _load_model(self, mj_model: mujoco.MjModel) -> None:
+        """Puts ``mj_model`` on the device under ``self.config.impl`` (``jax`` for a config without one)."""
         self._mj_model = mj_model
-        self._mjx_model = mjx.put_model(mj_model, impl="jax")
+        self._impl = getattr(getattr(self, "config", None), "impl", "jax")
+        if self._impl == "warp" and self.WARP_LACKS:
+            raise ConfigError(f"invalid config value for 'impl': {self.name} cannot run on 'warp': {self.WARP_LACKS}; use impl='jax'")
+        self._mjx_model = put_model(mj_model, self._impl, self.name)
+
+    def make_data(self) -> mjx.Data:
+        """One environment's ``mjx.Data`` at the model's defaults (``reset`` fills it in).
+
+        Under ``warp`` the contact buffer, shared by every environment of a batch, holds
+        ``config.warp_max_worlds`` times the contacts MJX's JAX implementation allocates for
+        one environment of this model (every candidate contact of every geom pair), and each
+        environment gets as many constraint rows as the JAX implementation's."""
+        if self._impl == "jax":
+            return mjx.make_data(self._mjx_model)
+        jax_data = mjx.make_data(mjx.put_model(self._mj_model, impl="jax"))
+        contacts = int(jax_data._impl.contact.dist.shape[0])
+        constraints = int(jax_data._impl.efc_J.shape[0])
+        return mjx.make_data(self._mj_model, impl="warp", naconmax=max(contacts, 1) * self.config.warp_max_worlds,
+                             njmax=max(constraints, 1))  # fmt: skip
+
+    @property
+    def impl(self) -> str:
+        """MJX's physics implementation this task runs on (``PhysicsConfig.impl``)."""
+        return self._impl
 
     @property
     def mj_model(self) -> mujoco.MjModel:

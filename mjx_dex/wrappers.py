@@ -34,6 +34,12 @@ def _select(pred: jax.Array, on_true, on_false):
     return jax.tree.map(lambda a, b: jnp.where(pred, a, b), on_true, on_false)
 
 
+def _select_pipeline(pred: jax.Array, on_true, on_false):
+    """``_select`` of two pipeline states; MJX data through ``mjx.Data.where``, which leaves
+    alone the fields MJX's Warp implementation shares by the whole batch (its contact buffer)."""
+    return on_false.where(pred, on_true) if isinstance(on_false, mjx.Data) else _select(pred, on_true, on_false)
+
+
 def _physics_leaves(pipeline_state) -> list[jax.Array]:
     """qpos and qvel of MJX data; every floating-point leaf of any other pipeline state."""
     if isinstance(pipeline_state, mjx.Data):
@@ -324,9 +330,8 @@ class AutoReset(Wrapper):
         rng, reset_rng = jax.random.split(state.info["autoreset_rng"])
         fresh = self.env.reset(reset_rng)
         done = next_state.done > 0.0
-        pipeline_state, obs, info = _select(
-            done, (fresh.pipeline_state, fresh.obs, fresh.info), (next_state.pipeline_state, next_state.obs, next_state.info)
-        )
+        pipeline_state = _select_pipeline(done, fresh.pipeline_state, next_state.pipeline_state)
+        obs, info = _select(done, (fresh.obs, fresh.info), (next_state.obs, next_state.info))
         transition_info = {k: next_state.info[k] for k in self.TRANSITION_INFO if k in next_state.info}
         info = {**info, **transition_info, "autoreset_rng": rng, "final_obs": next_state.obs}
         return next_state.replace(pipeline_state=pipeline_state, obs=obs, info=info)

@@ -51,7 +51,7 @@ from mjx_dex import math as qmath
 from mjx_dex.config import check
 from mjx_dex.domain import WrapperConfig
 from mjx_dex.rewards import goal_reward, posture_reward
-from mjx_dex.task import MjxTask, State, carry_over, check_action_shape
+from mjx_dex.task import MjxTask, PhysicsConfig, State, carry_over, check_action_shape
 
 HAND_JOINTS = (
     "WRJ1", "WRJ0",
@@ -79,7 +79,7 @@ PRECISION_GRASP_POSTURE = (
 
 
 @dataclasses.dataclass(frozen=True)
-class HandManipulateConfig:
+class HandManipulateConfig(PhysicsConfig):
     """Configuration of ``hand_block`` / ``hand_egg``; defaults follow Gymnasium-Robotics."""
 
     object: Literal["block", "egg"] = "block"
@@ -134,6 +134,7 @@ class HandManipulateConfig:
     """Domain randomisation, action EMA and observation history (``mjx_dex.domain``)."""
 
     def __post_init__(self):
+        super().__post_init__()
         check(self.object in ("block", "egg"), "object", f"{self.object!r} is not one of ['block', 'egg']")
         variants = ("rotate_z", "rotate_parallel", "xyz", "full")
         check(self.variant in variants, "variant", f"{self.variant!r} is not one of {list(variants)}")
@@ -203,7 +204,7 @@ class HandManipulate(MjxTask):
         self._ctrl_center, self._ctrl_half_range = jnp.array(center), jnp.array(half_range)
         self._reference_posture = jnp.array(config.precision_grasp_posture)
         self._cube_rotations = qmath.cube_rotation_quats()
-        self._init_data = mjx.make_data(self.mjx_model)
+        self._init_data = self.make_data()
 
     # -- the protocol -------------------------------------------------------------
 

@@ -82,7 +82,7 @@ from mujoco import mjx
 from mjx_dex import math as qmath
 from mjx_dex.config import check
 from mjx_dex.domain import WrapperConfig
-from mjx_dex.task import MjxTask, State, carry_over, check_action_shape
+from mjx_dex.task import MjxTask, PhysicsConfig, State, carry_over, check_action_shape
 
 HAND_JOINTS = (
     "if_mcp", "if_rot", "if_pip", "if_dip",
@@ -109,7 +109,7 @@ OBJECT_SETS: dict[str, tuple[tuple[float, tuple[float, float, float]], ...]] = {
 
 
 @dataclasses.dataclass(frozen=True)
-class KinestheticRotateConfig:
+class KinestheticRotateConfig(PhysicsConfig):
     """Configuration of ``kinesthetic_rotate``; defaults follow ahn2025kinesthetic where it gives numbers."""
 
     object_set: Literal["train", "unseen_mass", "unseen_com"] = "train"
@@ -146,6 +146,7 @@ class KinestheticRotateConfig:
     """Domain randomisation, action EMA and observation history (``mjx_dex.domain``); the object set draws each episode's mass itself (``object_set``), so its mass is not scaled by default."""
 
     def __post_init__(self):
+        super().__post_init__()
         check(self.object_set in OBJECT_SETS, "object_set", f"{self.object_set!r} is not one of {list(OBJECT_SETS)}")
         check(self.observation in ("proprio", "proprio_kin"), "observation",
               f"{self.observation!r} is not one of ['proprio', 'proprio_kin'] (the PCA variant is PPOConfig.pca_input_size)")  # fmt: skip
@@ -217,7 +218,7 @@ class KinestheticRotate(MjxTask):
         masses, coms = zip(*OBJECT_SETS[config.object_set])
         self._set_mass_kg = jnp.array(masses, jnp.float32)
         self._set_com_m = jnp.array(coms, jnp.float32)
-        self._init_data = mjx.make_data(self.mjx_model)
+        self._init_data = self.make_data()
 
     @staticmethod
     def _site_position(mj_model: mujoco.MjModel, name: str) -> np.ndarray:

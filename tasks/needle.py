@@ -187,7 +187,7 @@ from mujoco import mjx
 from mjx_dex import math as qmath
 from mjx_dex.config import check
 from mjx_dex.domain import WrapperConfig
-from mjx_dex.task import CURRICULUM_SWITCHED, MjxTask, State, carry_over, check_action_shape, observation_slices
+from mjx_dex.task import WARP_LACKS_CONTACTS, CURRICULUM_SWITCHED, MjxTask, PhysicsConfig, State, carry_over, check_action_shape, observation_slices
 
 ARM_JOINTS = ("outer_yaw", "outer_pitch", "insertion", "instrument_roll", "wrist_pitch", "wrist_yaw")
 JAW_JOINTS = ("jaw_left", "jaw_right")
@@ -310,7 +310,7 @@ class RewardScales:
 
 
 @dataclasses.dataclass(frozen=True)
-class NeedleConfig:
+class NeedleConfig(PhysicsConfig):
     """Configuration of ``needle_lift`` / ``needle_handover``. The thresholds are
     [surgical2024handover]'s (Section III-3.1, III-3.7); the rest is ours (module docstring)."""
 
@@ -409,6 +409,7 @@ class NeedleConfig:
     switch that ``sparse_switch="rate"`` reads (``mjx_dex.domain``)."""
 
     def __post_init__(self):
+        super().__post_init__()
         check(self.task in ("lift", "handover"), "task", f"must be 'lift' or 'handover', got {self.task!r}")
         check(self.reward_set in ("dense", "sparse", "dense_then_sparse"), "reward_set",
               f"must be 'dense', 'sparse' or 'dense_then_sparse', got {self.reward_set!r}")  # fmt: skip
@@ -587,6 +588,8 @@ def handover_phase(arm1_holding, arm1_touching, arm2_holding, height_m, lift_hei
 class NeedleTask(MjxTask):
     """Needle approach, grasp and lift with one PSM-like arm, or the two-arm handover (module docstring)."""
 
+    WARP_LACKS = WARP_LACKS_CONTACTS
+
     def __init__(self, config: NeedleConfig = NeedleConfig()):
         self.config = config
         self.name = "needle_handover" if config.task == "handover" else "needle_lift"
@@ -629,7 +632,7 @@ class NeedleTask(MjxTask):
         self._home_ctrl = jnp.array(np.concatenate([[*HOME_QPOS_RAD[a], JAW_OPEN_RAD] for a in range(n)]), jnp.float32)
         self._workspace_low = jnp.array(WORKSPACE_LOW_M, jnp.float32)
         self._workspace_high = jnp.array(WORKSPACE_HIGH_M, jnp.float32)
-        self._init_data = mjx.make_data(self.mjx_model)
+        self._init_data = self.make_data()
 
     # -- the protocol -------------------------------------------------------------
 

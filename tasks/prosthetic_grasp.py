@@ -139,7 +139,7 @@ from mujoco import mjx
 from mjx_dex import math as qmath
 from mjx_dex.config import check
 from mjx_dex.domain import WrapperConfig
-from mjx_dex.task import MjxTask, State, carry_over, check_action_shape, observation_slices
+from mjx_dex.task import WARP_LACKS_CONTACTS, MjxTask, PhysicsConfig, State, carry_over, check_action_shape, observation_slices
 
 OBJECT_NAMES = ("box", "cylinder", "sphere", "thin_box", "large_box")
 WRIST_JOINTS = ("wrist_x", "wrist_y", "wrist_z", "wrist_yaw")
@@ -206,7 +206,7 @@ class RewardScales:
 
 
 @dataclasses.dataclass(frozen=True)
-class ProstheticGraspConfig:
+class ProstheticGraspConfig(PhysicsConfig):
     """Configuration of ``prosthetic_grasp``. ``odeyemi2024prosthetic`` gives no numbers
     beyond its environment table (5-d action, depth observation, shaped reward, discount
     0.99); the values here are ours (module docstring)."""
@@ -254,6 +254,7 @@ class ProstheticGraspConfig:
     """Domain randomisation, action EMA and observation history (``mjx_dex.domain``)."""
 
     def __post_init__(self):
+        super().__post_init__()
         check(isinstance(self.objects, tuple) and len(self.objects) >= 1, "objects", f"needs a non-empty tuple of names from {list(OBJECT_NAMES)}, got {self.objects!r}")
         unknown = [name for name in self.objects if name not in OBJECT_NAMES]
         check(not unknown, "objects", f"{unknown} not in {list(OBJECT_NAMES)}")
@@ -305,6 +306,7 @@ class ProstheticGrasp(MjxTask):
     """Grasp and lift one of five objects with an underactuated prosthetic hand (module docstring)."""
 
     name = "prosthetic_grasp"
+    WARP_LACKS = WARP_LACKS_CONTACTS
     discrete_actions = DISCRETE_ACTIONS
     discrete_action_names = DISCRETE_ACTION_NAMES
 
@@ -363,7 +365,7 @@ class ProstheticGrasp(MjxTask):
         self._camera_site = self.name_to_id(obj.mjOBJ_SITE, "palm_center")
         self._tip_sites = jnp.array([self.name_to_id(obj.mjOBJ_SITE, f"{d}_tip") for d in DIGITS])
         self._ray_directions = _pixel_directions(config.depth_resolution, config.depth_fov_deg)
-        self._init_data = mjx.make_data(self.mjx_model)
+        self._init_data = self.make_data()
 
     # -- the protocol -------------------------------------------------------------
 

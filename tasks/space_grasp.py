@@ -151,7 +151,7 @@ from mujoco import mjx
 from mjx_dex import math as qmath
 from mjx_dex.config import check
 from mjx_dex.domain import WrapperConfig
-from mjx_dex.task import MjxTask, State, carry_over, check_action_shape, observation_slices
+from mjx_dex.task import WARP_LACKS_CONTACTS, MjxTask, PhysicsConfig, State, carry_over, check_action_shape, observation_slices
 
 ARM_JOINTS = tuple(f"joint{i}" for i in range(1, 8))
 FINGER_JOINTS = ("finger_left", "finger_right")
@@ -211,7 +211,7 @@ class RewardScales:
 
 
 @dataclasses.dataclass(frozen=True)
-class SpaceGraspConfig:
+class SpaceGraspConfig(PhysicsConfig):
     """Configuration of ``space_grasp``. li2025pirl gives the control period, gravity, tool
     mass and workspace (Table 4); the other values are ours (module docstring)."""
 
@@ -277,6 +277,7 @@ class SpaceGraspConfig:
     """Domain randomisation, action EMA and observation history (``mjx_dex.domain``)."""
 
     def __post_init__(self):
+        super().__post_init__()
         check(isinstance(self.inner_link_contacts, bool), "inner_link_contacts", f"must be true or false, got {self.inner_link_contacts!r}")
         for name in ("ctrl_dt_s", "sim_dt_s", "workspace_radius_m", "position_step_m", "rotation_step_rad", "ik_damping",
                      "ik_position_clip_m", "ik_rotation_clip_rad", "pregrasp_offset_m", "align_distance_m",
@@ -323,6 +324,7 @@ class SpaceGrasp(MjxTask):
     """Grasp a free-floating tool by its handle with a 7-DoF arm in zero gravity (module docstring)."""
 
     name = "space_grasp"
+    WARP_LACKS = WARP_LACKS_CONTACTS
 
     def __init__(self, config: SpaceGraspConfig = SpaceGraspConfig()):
         self.config = config
@@ -362,7 +364,7 @@ class SpaceGrasp(MjxTask):
         self._home_qpos = jnp.array([*HOME_QPOS_RAD, FINGER_OPEN_M, FINGER_OPEN_M], jnp.float32)
         self._workspace_centre = jnp.array(WORKSPACE_CENTRE_M, jnp.float32)
         self._levels = jnp.array(config.perturbation_levels, jnp.float32)
-        self._init_data = mjx.make_data(self.mjx_model)
+        self._init_data = self.make_data()
 
     # -- the protocol -------------------------------------------------------------
 

@@ -11,6 +11,7 @@ import sys
 import textwrap
 
 import jax
+import numpy as np
 import pytest
 
 from mjx_dex.agents.ppo import PPO, PPOConfig
@@ -95,3 +96,12 @@ def test_the_seeds_are_initialised_without_a_batched_lapack_call():
     lapack_calls = [line for line in module.splitlines() if "custom_call @lapack" in line]
     assert lapack_calls, "the orthogonal initialisation no longer calls LAPACK: revisit this test"
     assert not [line for line in lapack_calls if 'num_batch_dims = "1"' in line]
+
+
+def test_vmapping_the_seeds_initialisation_gives_the_mapped_values():
+    """``vmap_init`` (tasks on MJX's Warp implementation) changes how the seeds are batched, not the state."""
+    agent = PPO(PPOConfig(num_envs=4, unroll_length=2, policy_hidden_sizes=(8,), value_hidden_sizes=(8,)), PointReach(), 10)
+    keys = jax.random.split(jax.random.PRNGKey(0), 2)
+    mapped, vmapped = (DataParallel(agent, make_mesh(1), vmap_init=v).init(keys) for v in (False, True))
+    for a, b in zip(jax.tree.leaves(mapped), jax.tree.leaves(vmapped)):
+        np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-6, atol=1e-6)

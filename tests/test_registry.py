@@ -27,3 +27,59 @@ def test_make_refuses_unknown_fields_and_contradictions():
         tasks.make("hand_block", colour="red")
     with pytest.raises(ConfigError, match="fixes.*object"):
         tasks.make("hand_block", object="egg")
+
+
+def test_every_task_runs_on_mjx_jax_by_default_and_refuses_an_unknown_impl():
+    for name in tasks.list_tasks():
+        assert tasks.default_config(name).impl == "jax"
+        with pytest.raises(ConfigError, match=r"^invalid config value for 'impl': 'cuda' is not one of \['jax', 'warp'\]$"):
+            tasks.default_config(name, impl="cuda")
+    with pytest.raises(ConfigError, match="'warp_max_worlds': must be >= 1"):
+        tasks.default_config("hand_block", warp_max_worlds=0)
+
+
+def test_warp_is_refused_in_one_line_where_it_cannot_run(monkeypatch):
+    """Tasks that read per-environment contacts refuse warp whatever is installed; the others
+    where warp-lang is missing or JAX runs on neither a GPU nor the CPU."""
+    from mujoco.mjx import warp as mjx_warp
+
+    from mjx_dex import task as task_module
+
+    for name in ("needle_lift", "needle_handover", "prosthetic_grasp", "space_grasp"):
+        with pytest.raises(ConfigError) as refused:
+            tasks.make(name, impl="warp")
+        assert str(refused.value) == (
+            f"invalid config value for 'impl': {name} cannot run on 'warp': {task_module.WARP_LACKS_CONTACTS}; use impl='jax'"
+        )
+    monkeypatch.setattr(mjx_warp, "WARP_INSTALLED", False)
+    with pytest.raises(ConfigError) as refused:
+        tasks.make("kinesthetic_rotate", impl="warp")
+    assert str(refused.value) == ("invalid config value for 'impl': kinesthetic_rotate cannot run on 'warp' here: "
+                                  """warp-lang is not installed (pip install "mujoco-mjx[warp]"); use impl='jax'""")  # fmt: skip
+    monkeypatch.setattr(mjx_warp, "WARP_INSTALLED", True)
+    monkeypatch.setattr(task_module.jax, "default_backend", lambda: "tpu")
+    with pytest.raises(ConfigError, match="JAX runs on tpu here; MuJoCo Warp needs a CUDA GPU"):
+        task_module.put_model(tasks.make("hand_block").mj_model, "warp", "hand_block")
+
+
+def test_a_warp_run_larger_than_its_contact_buffer_is_refused_naming_the_field():
+    import dataclasses
+
+    from mjx_dex.experiments import configs
+
+    experiment = configs.get_experiment("hand_block_fast")
+    task = dataclasses.replace(experiment.task, impl="warp", warp_max_worlds=experiment.agent.num_envs)
+    dataclasses.replace(experiment, task=task)  # one seed fits
+    with pytest.raises(ConfigError, match=r"'task.warp_max_worlds': 16384 is below the 32768 environments"):
+        dataclasses.replace(experiment, task=task, run=dataclasses.replace(experiment.run, num_seeds=2))
+
+
+def test_the_command_line_refuses_warp_in_one_line(monkeypatch, capsys, tmp_path):
+    from mujoco.mjx import warp as mjx_warp
+
+    from mjx_dex.experiments.run import main
+
+    monkeypatch.setattr(mjx_warp, "WARP_INSTALLED", False)
+    assert main(["hand_block_fast", "--smoke", "--task.impl", "warp", "--run.output_dir", str(tmp_path)]) == 2
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    assert line.startswith("error: invalid config value for 'impl': hand_block cannot run on 'warp' here: warp-lang is not installed")
