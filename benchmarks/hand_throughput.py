@@ -67,10 +67,10 @@ def bare_physics_program(task, num_envs: int, scan_steps: int, mj_model: mujoco.
     ctrl, act and mocap poses in fresh ``mjx.make_data``)."""
     mjx_model = task.mjx_model if mj_model is None else mjx.put_model(mj_model, impl="jax")
     reset = jax.jit(jax.vmap(task.reset))(jax.random.split(jax.random.PRNGKey(0), num_envs)).pipeline_state
-    fresh = mjx.make_data(mjx_model)
-    data = jax.tree.map(lambda x: jax.numpy.broadcast_to(x, (num_envs, *x.shape)), fresh)
-    data = data.replace(qpos=reset.qpos, qvel=reset.qvel, ctrl=reset.ctrl, act=reset.act,
-                        mocap_pos=reset.mocap_pos, mocap_quat=reset.mocap_quat)  # fmt: skip
+    fresh = task.make_data() if mj_model is None else mjx.make_data(mjx_model)
+    # vmapped, not broadcast: under impl="warp" the contact buffer is one for the whole batch
+    data = jax.jit(jax.vmap(lambda r: fresh.replace(qpos=r.qpos, qvel=r.qvel, ctrl=r.ctrl, act=r.act,
+                                                    mocap_pos=r.mocap_pos, mocap_quat=r.mocap_quat)))(reset)  # fmt: skip
     n_substeps = task.config.n_substeps
 
     @jax.jit

@@ -4,6 +4,10 @@
     python benchmarks/suite.py --tasks hand_block --agents ppo,sac --num-envs 1024,8192 --out hb.json
     python benchmarks/suite.py --tasks space_grasp --num-envs 2 --smoke --out tiny.json   # CPU, tiny
 
+``--impls jax,warp`` measures every row of a task under each MJX physics implementation
+(the task's ``impl``; a task that cannot run on one gives ``not_applicable`` rows with its
+one-line reason), one table and plot per task and implementation.
+
 Rows, each measured in its own child process (so that peak memory and a cold start
 belong to that row alone), each rate the median of ``--repeats`` timed blocks after
 warm-up:
@@ -189,8 +193,10 @@ def run_child(spec: dict) -> dict:
     jax.config.update("jax_compilation_cache_dir", spec["cache_dir"])
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
-    task = tasks.make(spec["task"])
     kind = spec["kind"]
+    worlds = max(spec["num_envs"], agent_config(spec).num_eval_envs) if kind in ("train", "brax_ppo") else spec["num_envs"]
+    impl = spec.get("impl", "jax")
+    task = tasks.make(spec["task"], impl=impl, **({"warp_max_worlds": worlds} if impl == "warp" else {}))
     if kind == "bare":
         figures = {"env_steps_per_second": hand_throughput.bare_physics_rate(task, spec["num_envs"], spec["scan_steps"], spec["repeats"])}
     elif kind == "task":
@@ -242,24 +248,36 @@ def last_line(text: str) -> str:
 
 
 def planned_rows(args) -> list[dict]:
-    """Every (kind, task, agent, num_envs) of the command line, in measuring order."""
+    """Every (kind, task, agent, num_envs) of the command line, in measuring order, under each
+    physics implementation of ``--impls`` in turn for a task (Brax's row under ``jax`` only)."""
     rows = []
     for task in args.tasks:
-        for kind in ("bare", "task"):
-            rows += [{"kind": kind, "task": task, "agent": None, "num_envs": n} for n in args.num_envs]
-        for agent in args.agents:
-            rows += [{"kind": "train", "task": task, "agent": agent, "num_envs": n} for n in args.num_envs]
-        if task in args.brax_tasks:
-            rows += [{"kind": "brax_ppo", "task": task, "agent": "ppo", "num_envs": n} for n in args.brax_envs]
+        for impl in args.impls:
+            for kind in ("bare", "task"):
+                rows += [{"kind": kind, "task": task, "impl": impl, "agent": None, "num_envs": n} for n in args.num_envs]
+            for agent in args.agents:
+                rows += [{"kind": "train", "task": task, "impl": impl, "agent": agent, "num_envs": n} for n in args.num_envs]
+        if task in args.brax_tasks and "jax" in args.impls:
+            rows += [{"kind": "brax_ppo", "task": task, "impl": "jax", "agent": "ppo", "num_envs": n} for n in args.brax_envs]
     return rows
 
 
+def impl_of(row: dict) -> str:
+    return row.get("impl", "jax")  # rows saved before --impls were all MJX's JAX implementation
+
+
 def row_key(row: dict) -> tuple:
-    return row["device"], row["kind"], row["task"], row["agent"], row["num_envs"]
+    return row["device"], row["kind"], row["task"], impl_of(row), row["agent"], row["num_envs"]
 
 
 def series_key(row: dict) -> tuple:
-    return row["device"], row["kind"], row["task"], row["agent"]
+    return row["device"], row["kind"], row["task"], impl_of(row), row["agent"]
+
+
+def task_groups(rows: list[dict]) -> list[tuple[str, str, str]]:
+    """(task, impl, heading) of each table or plot, in the rows' order; ``jax`` rows keep the task's name alone."""
+    pairs = dict.fromkeys((r["task"], impl_of(r)) for r in rows)
+    return [(task, impl, task if impl == "jax" else f"{task} (impl {impl})") for task, impl in pairs]
 
 
 def load_rows(path: str) -> list[dict]:
@@ -361,11 +379,11 @@ def markdown(environment: dict, rows: list[dict]) -> str:
     lines = [f"Device: {environment['device']} ({environment['platform']}); {versions}; {environment['date']}.", ""]
     if any(r.get("compilation_cache") == "shared" for r in rows):
         lines += ["The rows shared one compilation cache (`--cache-dir`): first-iteration times are not cold starts.", ""]
-    for task in dict.fromkeys(r["task"] for r in rows):
-        task_rows = [r for r in rows if r["task"] == task]
+    for task, impl, heading in task_groups(rows):
+        task_rows = [r for r in rows if (r["task"], impl_of(r)) == (task, impl)]
         agents = list(dict.fromkeys(r["agent"] for r in task_rows if r["kind"] == "train"))
         counts = sorted({r["num_envs"] for r in task_rows if r["kind"] != "brax_ppo"})
-        lines += [f"### {task}", "", "env steps/s:", "",
+        lines += [f"### {heading}", "", "env steps/s:", "",
                   "| envs | bare mjx.step | task step | task / bare | " + " | ".join(agents) + " |",
                   "| ---: | ---: | ---: | ---: |" + " ---: |" * len(agents)]  # fmt: skip
         for n in counts:
@@ -414,23 +432,24 @@ def plot_scaling(rows: list[dict], directory: str) -> list[str]:
 
     os.makedirs(directory, exist_ok=True)
     paths = []
-    for task in dict.fromkeys(r["task"] for r in rows):
+    for task, impl, heading in task_groups(rows):
         figure, axis = plt.subplots(figsize=(5.6, 3.8))
-        series = dict.fromkeys((r["kind"], r["agent"]) for r in rows if r["task"] == task and r["kind"] != "brax_ppo")
+        group = [r for r in rows if (r["task"], impl_of(r)) == (task, impl)]
+        series = dict.fromkeys((r["kind"], r["agent"]) for r in group if r["kind"] != "brax_ppo")
         for kind, agent in series:
-            points = sorted((r["num_envs"], r["env_steps_per_second"]) for r in rows
-                            if (r["task"], r["kind"], r["agent"], r["status"]) == (task, kind, agent, "ok"))  # fmt: skip
+            points = sorted((r["num_envs"], r["env_steps_per_second"]) for r in group
+                            if (r["kind"], r["agent"], r["status"]) == (kind, agent, "ok"))  # fmt: skip
             if points:
                 axis.plot(*zip(*points), marker="o", label={"bare": "bare mjx.step", "task": "task step"}.get(kind, f"{agent} training"))
         axis.set_xscale("log", base=2)
         axis.set_yscale("log")
         axis.set_xlabel("environments")
         axis.set_ylabel("env steps/s")
-        axis.set_title(task)
+        axis.set_title(heading)
         axis.grid(alpha=0.3, which="both")
         axis.legend(fontsize=8)
         figure.tight_layout()
-        path = os.path.join(directory, f"scaling_{task}.png")
+        path = os.path.join(directory, f"scaling_{task}.png" if impl == "jax" else f"scaling_{task}_{impl}.png")
         figure.savefig(path, dpi=110)
         plt.close(figure)
         paths.append(path)
@@ -454,6 +473,7 @@ def parse_args(argv=None):
     parser.add_argument("--tasks", default="all", help="comma-separated task names, or all")
     parser.add_argument("--agents", default=",".join(AGENTS), help=f"comma-separated among {', '.join(AGENTS)}")
     parser.add_argument("--num-envs", default="1024,4096,8192,16384,32768")
+    parser.add_argument("--impls", default="jax", help="comma-separated MJX physics implementations among jax, warp (each task's impl)")
     parser.add_argument("--first-iteration-envs", default="8192", help="env counts whose start is also timed with the cache")
     parser.add_argument("--first-iteration-agents", default=",".join(AGENTS), help="agents whose start is also timed with the cache")
     parser.add_argument("--cache-dir", default="", help="one compilation cache for every child (default: a fresh one per row)")
@@ -479,6 +499,10 @@ def parse_args(argv=None):
     for name in args.tasks:
         if name not in tasks.list_tasks():
             parser.error(f"--tasks: unknown task {name!r}; known: {', '.join(tasks.list_tasks())}")
+    args.impls = [i for i in args.impls.split(",") if i]
+    for impl in args.impls:
+        if impl not in ("jax", "warp"):
+            parser.error(f"--impls: {impl!r} is not among jax, warp")
     args.agents = [a for a in args.agents.split(",") if a]
     args.first_iteration_agents = [a for a in args.first_iteration_agents.split(",") if a]
     for flag, names in (("--agents", args.agents), ("--first-iteration-agents", args.first_iteration_agents)):

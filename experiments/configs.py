@@ -77,11 +77,15 @@ class Experiment:
             "agent",
             f"agent {self.agent_name!r} takes a {config_class.__name__}, got {type(self.agent).__name__}",
         )
-        if getattr(self.task, "impl", "jax") == "warp":  # one contact buffer for every world a step simulates
-            worlds = self.run.num_seeds * max(self.agent.num_envs, self.agent.num_eval_envs)
-            check(worlds <= self.task.warp_max_worlds, "task.warp_max_worlds",
-                  f"{self.task.warp_max_worlds} is below the {worlds} environments one step simulates under impl='warp' "
-                  "(run.num_seeds x the larger of agent.num_envs and agent.num_eval_envs)")  # fmt: skip
+        if getattr(self.task, "impl", "jax") == "warp" and self.task.warp_max_worlds:  # one contact buffer for all
+            check(self.worlds <= self.task.warp_max_worlds, "task.warp_max_worlds",
+                  f"{self.task.warp_max_worlds} is below the {self.worlds} environments one step simulates under impl='warp' "
+                  "(run.num_seeds x the larger of agent.num_envs and agent.num_eval_envs; 0 sizes it to them)")  # fmt: skip
+
+    @property
+    def worlds(self) -> int:
+        """The most environments one batched step of this run simulates, over its seeds."""
+        return self.run.num_seeds * max(self.agent.num_envs, self.agent.num_eval_envs)
 
 
 QUICKSTART_SIZES = {

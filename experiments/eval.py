@@ -37,6 +37,7 @@ from mjx_dex.checkpoint import Checkpointer
 from mjx_dex.config import ConfigError, apply_overrides, check, parse_cli_overrides, to_dict
 from mjx_dex.experiments import report, runner
 from mjx_dex.experiments.configs import Experiment
+from mjx_dex.task import sized_for
 
 MODES = ("deterministic", "stochastic")
 
@@ -153,10 +154,10 @@ def evaluate(run_dir: str, config: EvalConfig, task_overrides: dict[str, str]) -
     modes = MODES if config.mode == "both" else (config.mode,)
     if "stochastic" in modes and not hasattr(agent, "sample_action"):
         raise ConfigError(f"agent {experiment.agent_name!r} has no stochastic policy; use --mode deterministic")
-    task = tasks.make(task_name, task_config)
+    num_envs = config.episodes or experiment.agent.num_eval_envs
+    task = tasks.make(task_name, sized_for(task_config, num_envs))
     _, eval_env = acting.make_envs(task, task_config.episode_length)
     check_fits(agent.eval_env, eval_env)
-    num_envs = config.episodes or experiment.agent.num_eval_envs
     deterministic, stochastic = programs(experiment.agent_name, experiment.agent, task_name, task_config, num_envs, agent, eval_env)
 
     final_keys = runner.eval_keys(experiment, experiment.agent.num_iterations)

@@ -45,6 +45,7 @@ from mjx_dex.agents import acting
 from mjx_dex.checkpoint import Checkpointer, check_compatible
 from mjx_dex.config import from_dict, to_dict
 from mjx_dex.sharding import DataParallel, make_mesh
+from mjx_dex.task import sized_for
 from mjx_dex.experiments import report
 from mjx_dex.experiments.configs import Experiment, RunConfig
 
@@ -56,7 +57,7 @@ COMPARED_SECTIONS = ["name", "task_name", "task", "agent_name", "agent", "run"]
 
 
 def build_agent(config):
-    task = tasks.make(config.task_name, config.task)
+    task = tasks.make(config.task_name, sized_for(config.task, config.worlds))
     return agents.make(config.agent_name, config.agent, task, config.task.episode_length)
 
 
@@ -535,7 +536,7 @@ def film_best_seed(run_dir: str, config, final_evaluation: dict) -> str | None:
     done = episode.pop("done")
     length = int(np.argmax(done > 0)) + 1 if np.any(done > 0) else len(done)
     try:
-        frames = render.frames(tasks.make(config.task_name, config.task), {k: v[:length] for k, v in episode.items()})
+        frames = render.frames(tasks.make(config.task_name, sized_for(config.task, 1)), {k: v[:length] for k, v in episode.items()})
     except render.RenderError as error:
         print(f"warning: no filmstrip ({error})", file=sys.stderr)
         return None

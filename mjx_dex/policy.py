@@ -24,6 +24,7 @@ from flax import serialization
 
 from mjx_dex import agents, tasks
 from mjx_dex.config import from_dict
+from mjx_dex.task import sized_for
 
 FORMAT = "mjx_dex.policy"
 FORMAT_VERSION = 1
@@ -52,7 +53,8 @@ class Policy:
         return self.agent.act(self.params, obs)
 
     def make_task(self):
-        return tasks.make(self.task_name, self.task_config)
+        """The task the policy was trained on, for one environment (under ``warp``, a buffer for one)."""
+        return tasks.make(self.task_name, sized_for(self.task_config, 1))
 
 
 def save(run_dir: str, config_dict: dict, seed_policies: Any) -> str:
@@ -102,7 +104,8 @@ def load(run_dir: str, seed: int = 0) -> Policy:
         raise PolicyFileError(f"{run_dir}: seed {seed} out of range, the run trained {header['num_seeds']} seed(s)")
     task_config = from_dict(type(tasks.default_config(header["task_name"])), header["task"])
     agent_config = from_dict(agents.config_class(header["agent_name"]), header["agent"])
-    agent = agents.make(header["agent_name"], agent_config, tasks.make(header["task_name"], task_config), task_config.episode_length)
+    task = tasks.make(header["task_name"], sized_for(task_config, 1))
+    agent = agents.make(header["agent_name"], agent_config, task, task_config.episode_length)
     with open(params_path, "rb") as f:
         stored = serialization.msgpack_restore(f.read())
     one_seed = jax.tree.map(lambda x: np.asarray(x)[seed], stored)

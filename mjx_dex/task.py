@@ -32,7 +32,7 @@ from mujoco import mjx
 
 from mjx_dex.config import ConfigError, check
 
-__all__ = ["State", "MjxTask", "PhysicsConfig", "carry_over", "check_action_shape", "observation_slices", "put_model"]
+__all__ = ["State", "MjxTask", "PhysicsConfig", "carry_over", "check_action_shape", "observation_slices", "put_model", "sized_for"]
 
 IMPLS = ("jax", "warp")
 """MJX's physics implementations a task can run on (``PhysicsConfig.impl``)."""
@@ -76,15 +76,26 @@ class PhysicsConfig:
     """MJX's physics implementation: ``jax`` (MJX's own, on any JAX backend) or ``warp``
     (MuJoCo Warp through MJX: a CUDA GPU, or the CPU for checking, with warp-lang installed,
     ``pip install "mujoco-mjx[warp]"``). ``put_model`` refuses ``warp`` where it cannot run."""
-    warp_max_worlds: int = 32768
-    """``impl="warp"`` only: the most environments one batched step simulates, over every seed
-    of a run. MuJoCo Warp keeps the contacts of all of them in one buffer, sized here as this
-    many times the contacts one environment can have (MJX's JAX allocation for the model);
-    a larger batch is refused, since contacts past the buffer are dropped without an error."""
+    warp_max_worlds: int = 0
+    """``impl="warp"`` only: the environments one batched step simulates, over every seed of a
+    run. MuJoCo Warp keeps the contacts of all of them in one buffer, sized as this many times
+    the contacts one environment can have (MJX's JAX allocation for the model): contacts past
+    it are dropped without an error, and every kernel runs over the whole buffer (on the CPU
+    a buffer for 32768 worlds stepped 8 environments 40 times slower than one for 8). 0: sized
+    to the batch by whoever builds the task from a run (``sized_for``: ``experiments.run``
+    and ``experiments.eval``); a task made directly on ``warp`` needs it set."""
 
     def __post_init__(self):
         check(self.impl in IMPLS, "impl", f"{self.impl!r} is not one of {list(IMPLS)}")
-        check(self.warp_max_worlds >= 1, "warp_max_worlds", f"must be >= 1, got {self.warp_max_worlds}")
+        check(self.warp_max_worlds >= 0, "warp_max_worlds", f"must be >= 0 (0: sized to the run), got {self.warp_max_worlds}")
+
+
+def sized_for(config, worlds: int):
+    """``config`` with its Warp contact buffer sized for ``worlds`` environments where it is
+    on ``warp`` and left at 0 (``PhysicsConfig.warp_max_worlds``); otherwise ``config``."""
+    if getattr(config, "impl", "jax") == "warp" and config.warp_max_worlds == 0:
+        return dataclasses.replace(config, warp_max_worlds=worlds)
+    return config
 
 
 def warp_unavailable() -> str:
@@ -136,6 +147,9 @@ class MjxTask(Env):
         self._impl = getattr(getattr(self, "config", None), "impl", "jax")
         if self._impl == "warp" and self.WARP_LACKS:
             raise ConfigError(f"invalid config value for 'impl': {self.name} cannot run on 'warp': {self.WARP_LACKS}; use impl='jax'")
+        if self._impl == "warp":
+            check(self.config.warp_max_worlds > 0, "warp_max_worlds",
+                  "impl='warp' needs the number of environments one step simulates (experiments.run sizes 0 to the run)")  # fmt: skip
         self._mjx_model = put_model(mj_model, self._impl, self.name)
 
     def make_data(self) -> mjx.Data:

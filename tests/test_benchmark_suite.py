@@ -105,10 +105,28 @@ def test_the_markdown_says_which_rows_each_measurement_gave_where_a_task_mixes_t
     assert "- 2026-12-22, abc1234: train ppo 8\n- 2026-12-24, def5678: train ppo 16" in mixed
 
 
+def test_each_implementation_gets_its_rows_and_its_table():
+    suite = suite_module()
+    args = suite.parse_args(["--tasks", "hand_block", "--agents", "ppo", "--num-envs", "8", "--impls", "jax,warp",
+                             "--brax-tasks", "hand_block", "--brax-envs", "8", "--source", "abc1234"])  # fmt: skip
+    planned = [(r["kind"], r["impl"]) for r in suite.planned_rows(args)]
+    assert planned == [("bare", "jax"), ("task", "jax"), ("train", "jax"), ("bare", "warp"), ("task", "warp"),
+                       ("train", "warp"), ("brax_ppo", "jax")]  # fmt: skip
+    row = {"kind": "bare", "task": "hand_block", "agent": None, "num_envs": 8, "device": "cpu", "status": "ok",
+           "env_steps_per_second": 10.0, "date": "2026-12-25", "source": "abc1234"}  # fmt: skip
+    environment = {"device": "cpu", "platform": "cpu", "versions": {"jax": "0"}, "date": "2026-12-25"}
+    # a row saved before --impls (no "impl") is MJX's JAX implementation's
+    text = suite.markdown(environment, [row, {**row, "impl": "warp", "env_steps_per_second": 20.0}])
+    jax_table, warp_table = text.split("### hand_block (impl warp)")
+    assert "### hand_block\n" in jax_table and "| 8 | 10 |" in jax_table and "| 8 | 20 |" in warp_table
+    assert suite.row_key(row) == suite.row_key({**row, "impl": "jax"}) != suite.row_key({**row, "impl": "warp"})
+
+
 @pytest.mark.parametrize(
     "arguments, message",
     [
         (["--tasks", "hand_blok"], "unknown task 'hand_blok'"),
+        (["--impls", "jax,cuda"], "--impls: 'cuda' is not among jax, warp"),
         (["--agents", "ppo,bc"], "'bc' is not among"),
         (["--first-iteration-agents", "sacc"], "--first-iteration-agents: 'sacc' is not among"),
         (["--num-envs", "8k"], "--num-envs: comma-separated integers"),

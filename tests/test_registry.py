@@ -34,8 +34,8 @@ def test_every_task_runs_on_mjx_jax_by_default_and_refuses_an_unknown_impl():
         assert tasks.default_config(name).impl == "jax"
         with pytest.raises(ConfigError, match=r"^invalid config value for 'impl': 'cuda' is not one of \['jax', 'warp'\]$"):
             tasks.default_config(name, impl="cuda")
-    with pytest.raises(ConfigError, match="'warp_max_worlds': must be >= 1"):
-        tasks.default_config("hand_block", warp_max_worlds=0)
+    with pytest.raises(ConfigError, match="'warp_max_worlds': must be >= 0"):
+        tasks.default_config("hand_block", warp_max_worlds=-1)
 
 
 def test_warp_is_refused_in_one_line_where_it_cannot_run(monkeypatch):
@@ -51,9 +51,11 @@ def test_warp_is_refused_in_one_line_where_it_cannot_run(monkeypatch):
         assert str(refused.value) == (
             f"invalid config value for 'impl': {name} cannot run on 'warp': {task_module.WARP_LACKS_CONTACTS}; use impl='jax'"
         )
+    with pytest.raises(ConfigError, match="'warp_max_worlds': impl='warp' needs the number of environments"):
+        tasks.make("hand_egg", impl="warp")  # 0 is for runs to size
     monkeypatch.setattr(mjx_warp, "WARP_INSTALLED", False)
     with pytest.raises(ConfigError) as refused:
-        tasks.make("kinesthetic_rotate", impl="warp")
+        tasks.make("kinesthetic_rotate", impl="warp", warp_max_worlds=8)
     assert str(refused.value) == ("invalid config value for 'impl': kinesthetic_rotate cannot run on 'warp' here: "
                                   """warp-lang is not installed (pip install "mujoco-mjx[warp]"); use impl='jax'""")  # fmt: skip
     monkeypatch.setattr(mjx_warp, "WARP_INSTALLED", True)
@@ -62,16 +64,21 @@ def test_warp_is_refused_in_one_line_where_it_cannot_run(monkeypatch):
         task_module.put_model(tasks.make("hand_block").mj_model, "warp", "hand_block")
 
 
-def test_a_warp_run_larger_than_its_contact_buffer_is_refused_naming_the_field():
+def test_a_warp_run_sizes_its_contact_buffer_and_refuses_a_smaller_one_naming_the_field():
     import dataclasses
 
     from mjx_dex.experiments import configs
+    from mjx_dex.task import sized_for
 
     experiment = configs.get_experiment("hand_block_fast")
-    task = dataclasses.replace(experiment.task, impl="warp", warp_max_worlds=experiment.agent.num_envs)
-    dataclasses.replace(experiment, task=task)  # one seed fits
+    two_seeds = dataclasses.replace(experiment.run, num_seeds=2)
+    warp = dataclasses.replace(experiment, task=dataclasses.replace(experiment.task, impl="warp"), run=two_seeds)
+    assert warp.worlds == 2 * 16384 and sized_for(warp.task, warp.worlds).warp_max_worlds == 32768
+    assert sized_for(experiment.task, 8) == experiment.task  # jax: nothing to size
+    task = dataclasses.replace(warp.task, warp_max_worlds=16384)
+    dataclasses.replace(warp, task=task, run=experiment.run)  # one seed fits
     with pytest.raises(ConfigError, match=r"'task.warp_max_worlds': 16384 is below the 32768 environments"):
-        dataclasses.replace(experiment, task=task, run=dataclasses.replace(experiment.run, num_seeds=2))
+        dataclasses.replace(warp, task=task)
 
 
 def test_the_command_line_refuses_warp_in_one_line(monkeypatch, capsys, tmp_path):
