@@ -35,6 +35,7 @@ from mjx_dex.agents.acting import final_episode_metrics
 from mjx_dex.agents.ppo import PPOConfig
 from mjx_dex.checkpoint import Checkpointer
 from mjx_dex.config import check
+from mjx_dex.task import sized_for
 from mjx_dex.experiments import configs, report, runner
 from mjx_dex.experiments.configs import Experiment, RunConfig
 from mjx_dex.tasks.kinesthetic_rotate import KINESTHETIC_SIZE, OBJECT_SETS, KinestheticRotateConfig
@@ -180,7 +181,7 @@ def evaluate_run(experiment: Experiment, run_dir: str, eval_sets, rollouts: int)
 
     def compile_evaluation():
         jax.clear_caches()  # lower the evaluation program from cleared caches (runner's docstring)
-        base_task = tasks.make("kinesthetic_rotate", experiment.task)
+        base_task = tasks.make("kinesthetic_rotate", sized_for(experiment.task, len(keys) * rollouts))
 
         def one_rollout(policy_params, key, mass_kg, com_m):
             env = EpisodeWrapper(DivergenceGuard(base_task.with_objects(mass_kg[None], com_m[None])), episode_length)

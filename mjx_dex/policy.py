@@ -104,7 +104,8 @@ def load(run_dir: str, seed: int = 0) -> Policy:
         raise PolicyFileError(f"{run_dir}: seed {seed} out of range, the run trained {header['num_seeds']} seed(s)")
     task_config = from_dict(type(tasks.default_config(header["task_name"])), header["task"])
     agent_config = from_dict(agents.config_class(header["agent_name"]), header["agent"])
-    task = tasks.make(header["task_name"], sized_for(task_config, 1))
+    # the policy's shapes and actions do not depend on the physics: loading needs no warp-lang
+    task = tasks.make(header["task_name"], dataclasses.replace(task_config, impl="jax"))
     agent = agents.make(header["agent_name"], agent_config, task, task_config.episode_length)
     with open(params_path, "rb") as f:
         stored = serialization.msgpack_restore(f.read())

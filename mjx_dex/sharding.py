@@ -63,6 +63,8 @@ class DataParallel:
 
     def __init__(self, agent, mesh: Mesh, vmap_init: bool = False):
         check_divisible(agent.config.num_envs, mesh, "agent.num_envs")
+        check(not vmap_init or mesh.devices.size == 1, "run.num_devices",
+              f"impl='warp' runs on one device (MJX's Warp calls split no batch over devices), got {mesh.devices.size}; set 1")  # fmt: skip
         self.mesh = mesh
 
         def constrain(state):

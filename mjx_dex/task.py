@@ -80,7 +80,7 @@ class PhysicsConfig:
     """``impl="warp"`` only: the environments one batched step simulates, over every seed of a
     run. MuJoCo Warp keeps the contacts of all of them in one buffer, sized as this many times
     the contacts one environment can have (MJX's JAX allocation for the model): contacts past
-    it are dropped without an error, and every kernel runs over the whole buffer (on the CPU
+    it are dropped with a printed warning, not an error (``VmapWrapper`` refuses a larger batch), and every kernel runs over the whole buffer (on the CPU
     a buffer for 32768 worlds stepped 8 environments 40 times slower than one for 8). 0: sized
     to the batch by whoever builds the task from a run (``sized_for``: ``experiments.run``
     and ``experiments.eval``); a task made directly on ``warp`` needs it set."""
@@ -147,10 +147,10 @@ class MjxTask(Env):
         self._impl = getattr(getattr(self, "config", None), "impl", "jax")
         if self._impl == "warp" and self.WARP_LACKS:
             raise ConfigError(f"invalid config value for 'impl': {self.name} cannot run on 'warp': {self.WARP_LACKS}; use impl='jax'")
+        self._mjx_model = put_model(mj_model, self._impl, self.name)
         if self._impl == "warp":
             check(self.config.warp_max_worlds > 0, "warp_max_worlds",
                   "impl='warp' needs the number of environments one step simulates (experiments.run sizes 0 to the run)")  # fmt: skip
-        self._mjx_model = put_model(mj_model, self._impl, self.name)
 
     def make_data(self) -> mjx.Data:
         """One environment's ``mjx.Data`` at the model's defaults (``reset`` fills it in).
@@ -166,11 +166,6 @@ class MjxTask(Env):
         constraints = int(jax_data._impl.efc_J.shape[0])
         return mjx.make_data(self._mj_model, impl="warp", naconmax=max(contacts, 1) * self.config.warp_max_worlds,
                              njmax=max(constraints, 1))  # fmt: skip
-
-    @property
-    def impl(self) -> str:
-        """MJX's physics implementation this task runs on (``PhysicsConfig.impl``)."""
-        return self._impl
 
     @property
     def mj_model(self) -> mujoco.MjModel:

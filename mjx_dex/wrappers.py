@@ -23,6 +23,7 @@ import jax.numpy as jnp
 from brax.envs.base import Env, State, Wrapper
 from mujoco import mjx
 
+from mjx_dex.config import check
 from mjx_dex.math import exponential_moving_average
 from mjx_dex.task import CURRICULUM_SWITCHED, MjxTask
 
@@ -343,6 +344,10 @@ class VmapWrapper(Wrapper):
     def reset(self, rng: jax.Array) -> State:
         if rng.ndim != 2:
             raise ValueError(f"VmapWrapper.reset expects a batch of keys of shape (num_envs, 2), got {rng.shape}")
+        physics = getattr(self.unwrapped, "config", None)
+        if getattr(physics, "impl", "jax") == "warp":  # one contact buffer for the batch (PhysicsConfig)
+            check(rng.shape[0] <= physics.warp_max_worlds, "warp_max_worlds",
+                  f"{physics.warp_max_worlds} is below this batch's {rng.shape[0]} environments under impl='warp'")  # fmt: skip
         return jax.vmap(self.env.reset)(rng)
 
     def step(self, state: State, action: jax.Array) -> State:

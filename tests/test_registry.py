@@ -51,8 +51,6 @@ def test_warp_is_refused_in_one_line_where_it_cannot_run(monkeypatch):
         assert str(refused.value) == (
             f"invalid config value for 'impl': {name} cannot run on 'warp': {task_module.WARP_LACKS_CONTACTS}; use impl='jax'"
         )
-    with pytest.raises(ConfigError, match="'warp_max_worlds': impl='warp' needs the number of environments"):
-        tasks.make("hand_egg", impl="warp")  # 0 is for runs to size
     monkeypatch.setattr(mjx_warp, "WARP_INSTALLED", False)
     with pytest.raises(ConfigError) as refused:
         tasks.make("kinesthetic_rotate", impl="warp", warp_max_worlds=8)
@@ -90,3 +88,27 @@ def test_the_command_line_refuses_warp_in_one_line(monkeypatch, capsys, tmp_path
     assert main(["hand_block_fast", "--smoke", "--task.impl", "warp", "--run.output_dir", str(tmp_path)]) == 2
     (line,) = capsys.readouterr().err.strip().splitlines()
     assert line.startswith("error: invalid config value for 'impl': hand_block cannot run on 'warp' here: warp-lang is not installed")
+
+
+def test_hand_block_trains_on_warp_with_the_batch_shared_buffer_unbatched(tmp_path):
+    """Where warp-lang is installed (not in CI: MJX's Warp runs on the CPU too), the smoke
+    run trains and evaluates two seeds on warp, its contact buffer sized to the run."""
+    pytest.importorskip("warp")
+    import jax
+    from mujoco.mjx.warp import types as warp_types
+
+    from mjx_dex.experiments import runner
+    from mjx_dex.experiments.run import main
+
+    with pytest.raises(ConfigError, match="'warp_max_worlds': impl='warp' needs the number of environments"):
+        tasks.make("hand_egg", impl="warp")  # 0 is for runs to size
+    assert main(["hand_block_fast", "--smoke", "--task.impl", "warp", "--run.num_seeds", "2", "--run.output_dir", str(tmp_path)]) == 0
+    experiment = runner.saved_experiment(str(next((tmp_path / "hand_block_fast").iterdir())))
+    assert experiment.task.impl == "warp" and experiment.run.num_seeds == 2
+    trainer = runner.trainer_for(experiment)
+    state = trainer.abstract_state(runner.seed_keys(experiment))
+    shared = [(path, leaf.shape) for path, leaf in jax.tree_util.tree_leaves_with_path(state)
+              if jax.tree_util.keystr(path).rsplit(".", 1)[-1] in warp_types.DATA_NON_VMAP]  # fmt: skip
+    contacts = tasks.make("hand_block").make_data()._impl.contact.dist.shape[0]
+    assert shared and all(shape[:1] != (2,) for _, shape in shared)  # no seed axis
+    assert any(shape[:1] == (contacts * experiment.worlds,) for _, shape in shared)
