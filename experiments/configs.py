@@ -12,6 +12,7 @@ from mjx_dex import agents
 from mjx_dex.agents.ppo import PPOConfig
 from mjx_dex.config import check
 from mjx_dex.domain import WrapperConfig
+from mjx_dex.task import on_warp
 from mjx_dex.tasks import default_config, list_tasks
 
 
@@ -77,7 +78,7 @@ class Experiment:
             "agent",
             f"agent {self.agent_name!r} takes a {config_class.__name__}, got {type(self.agent).__name__}",
         )
-        if getattr(self.task, "impl", "jax") == "warp" and self.task.warp_max_worlds:  # one contact buffer for all
+        if on_warp(self.task) and self.task.warp_max_worlds:  # one contact buffer for all
             check(self.worlds <= self.task.warp_max_worlds, "task.warp_max_worlds",
                   f"{self.task.warp_max_worlds} is below the {self.worlds} environments one step simulates under impl='warp' "
                   "(run.num_seeds x the larger of agent.num_envs and agent.num_eval_envs; 0 sizes it to them)")  # fmt: skip

@@ -45,7 +45,7 @@ from mjx_dex.agents import acting
 from mjx_dex.checkpoint import Checkpointer, check_compatible
 from mjx_dex.config import from_dict, to_dict
 from mjx_dex.sharding import DataParallel, make_mesh
-from mjx_dex.task import sized_for
+from mjx_dex.task import on_warp, sized_for
 from mjx_dex.experiments import report
 from mjx_dex.experiments.configs import Experiment, RunConfig
 
@@ -181,8 +181,7 @@ class Trainer:
 
     def __init__(self, config):
         self.agent = build_agent(config)
-        on_warp = getattr(config.task, "impl", "jax") == "warp"
-        parallel = DataParallel(self.agent, make_mesh(config.run.num_devices), vmap_init=on_warp)
+        parallel = DataParallel(self.agent, make_mesh(config.run.num_devices), vmap_init=on_warp(config.task))
         self.init, self.iteration, self.evaluate = parallel.init, parallel.iteration, parallel.evaluate
         self._parallel = parallel
         self._jitted = (parallel.iteration, parallel.evaluate)

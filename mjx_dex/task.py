@@ -32,7 +32,7 @@ from mujoco import mjx
 
 from mjx_dex.config import ConfigError, check
 
-__all__ = ["State", "MjxTask", "PhysicsConfig", "carry_over", "check_action_shape", "observation_slices", "put_model", "sized_for"]
+__all__ = ["State", "MjxTask", "PhysicsConfig", "carry_over", "check_action_shape", "observation_slices", "on_warp", "put_model", "sized_for"]
 
 IMPLS = ("jax", "warp")
 """MJX's physics implementations a task can run on (``PhysicsConfig.impl``)."""
@@ -90,10 +90,15 @@ class PhysicsConfig:
         check(self.warp_max_worlds >= 0, "warp_max_worlds", f"must be >= 0 (0: sized to the run), got {self.warp_max_worlds}")
 
 
+def on_warp(config) -> bool:
+    """Whether a task config (any object; one without ``impl`` is MJX's JAX) runs on MuJoCo Warp."""
+    return getattr(config, "impl", "jax") == "warp"
+
+
 def sized_for(config, worlds: int):
     """``config`` with its Warp contact buffer sized for ``worlds`` environments where it is
     on ``warp`` and left at 0 (``PhysicsConfig.warp_max_worlds``); otherwise ``config``."""
-    if getattr(config, "impl", "jax") == "warp" and config.warp_max_worlds == 0:
+    if on_warp(config) and config.warp_max_worlds == 0:
         return dataclasses.replace(config, warp_max_worlds=worlds)
     return config
 

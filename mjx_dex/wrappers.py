@@ -25,7 +25,7 @@ from mujoco import mjx
 
 from mjx_dex.config import check
 from mjx_dex.math import exponential_moving_average
-from mjx_dex.task import CURRICULUM_SWITCHED, MjxTask
+from mjx_dex.task import CURRICULUM_SWITCHED, MjxTask, on_warp
 
 DomainSampler = Callable[[jax.Array, mjx.Model], Mapping[str, jax.Array]]
 
@@ -345,7 +345,7 @@ class VmapWrapper(Wrapper):
         if rng.ndim != 2:
             raise ValueError(f"VmapWrapper.reset expects a batch of keys of shape (num_envs, 2), got {rng.shape}")
         physics = getattr(self.unwrapped, "config", None)
-        if getattr(physics, "impl", "jax") == "warp":  # one contact buffer for the batch (PhysicsConfig)
+        if on_warp(physics):  # one contact buffer for the batch (PhysicsConfig)
             check(rng.shape[0] <= physics.warp_max_worlds, "warp_max_worlds",
                   f"{physics.warp_max_worlds} is below this batch's {rng.shape[0]} environments under impl='warp'")  # fmt: skip
         return jax.vmap(self.env.reset)(rng)
