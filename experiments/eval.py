@@ -37,7 +37,7 @@ from mjx_dex.checkpoint import Checkpointer
 from mjx_dex.config import ConfigError, apply_overrides, check, parse_cli_overrides, to_dict
 from mjx_dex.experiments import report, runner
 from mjx_dex.experiments.configs import Experiment
-from mjx_dex.task import sized_for
+from mjx_dex.task import refuse_warp, sized_for
 
 MODES = ("deterministic", "stochastic")
 
@@ -148,6 +148,8 @@ def evaluate(run_dir: str, config: EvalConfig, task_overrides: dict[str, str]) -
     task_name = overrides.pop("task_name", experiment.task_name)
     base = experiment.task if task_name == experiment.task_name else tasks.default_config(task_name)
     task_config = apply_overrides(base, {k.removeprefix("task."): v for k, v in overrides.items()})
+    if config.video:
+        refuse_warp(task_config, "--video (episode videos)")
     seeds = config.seeds or tuple(range(len(policies)))
     check(all(s < len(policies) for s in seeds), "seeds", f"the run trained {len(policies)} seed(s), asked for {seeds}")
     agent = policies[0].agent

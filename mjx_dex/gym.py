@@ -36,7 +36,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from mjx_dex import tasks
-from mjx_dex.task import MjxTask
+from mjx_dex.task import MjxTask, refuse_warp
 
 __all__ = ["make", "MjxGymEnv", "MjxVectorEnv"]
 
@@ -122,6 +122,7 @@ class MjxVectorEnv(VectorEnv[dict[str, np.ndarray], np.ndarray, np.ndarray]):
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
 
     def __init__(self, task: MjxTask, num_envs: int):
+        refuse_warp(task.config, "mjx_dex.gym's vector environment")
         self.task = task
         self.num_envs = num_envs
         self.episode_length = task.config.episode_length

@@ -32,13 +32,12 @@ from mujoco import mjx
 
 from mjx_dex.config import ConfigError, check
 
-__all__ = ["State", "MjxTask", "PhysicsConfig", "carry_over", "check_action_shape", "observation_slices", "on_warp", "put_model", "sized_for"]
+__all__ = ["State", "MjxTask", "PhysicsConfig", "add_touch_sensors", "carry_over", "check_action_shape", "observation_slices", "on_warp", "put_model", "refuse_warp", "sized_for"]
 
 IMPLS = ("jax", "warp")
 """MJX's physics implementations a task can run on (``PhysicsConfig.impl``)."""
-WARP_LACKS_CONTACTS = ("it reads each environment's contacts (mjx.Data.contact), which MJX's Warp implementation "
-                       "keeps in one buffer for the whole batch, without the environment's index under vmap")
-"""``MjxTask.WARP_LACKS`` of a task that reads contacts from ``mjx.Data``."""
+TOUCH_SENSOR_PREFIX = "touch:"
+"""Name prefix of the contact sensors ``add_touch_sensors`` adds (``touch:GEOM1:GEOM2``)."""
 
 
 CURRICULUM_SWITCHED = "curriculum/switched"
@@ -90,9 +89,35 @@ class PhysicsConfig:
         check(self.warp_max_worlds >= 0, "warp_max_worlds", f"must be >= 0 (0: sized to the run), got {self.warp_max_worlds}")
 
 
+def add_touch_sensors(spec: mujoco.MjSpec, pairs) -> None:
+    """Adds to ``spec`` one contact sensor per ``(geom1, geom2)`` name pair (MJCF ``<contact
+    geom1 geom2 data="found"/>``): its value is the number of penetrating contacts (distance
+    below the pair's margin, 0 in our models) between the two geoms in the last physics step.
+
+    Both MJX implementations write it per environment, where MuJoCo Warp keeps the contacts
+    themselves in one buffer for the whole batch (``mjx.Data.contact`` has no environment axis
+    under vmap), so a task that reads its touches through ``MjxTask.touching`` runs on either.
+    A pair that has no ``<pair>`` (and so never collides) reads 0."""
+    found, no_reduction, one_slot = 1, 0, 1
+    for geom1, geom2 in pairs:
+        spec.add_sensor(name=f"{TOUCH_SENSOR_PREFIX}{geom1}:{geom2}", type=mujoco.mjtSensor.mjSENS_CONTACT,
+                        objtype=mujoco.mjtObj.mjOBJ_GEOM, objname=geom1, reftype=mujoco.mjtObj.mjOBJ_GEOM, refname=geom2,
+                        intprm=[found, no_reduction, one_slot], dim=1)  # fmt: skip
+
+
 def on_warp(config) -> bool:
     """Whether a task config (any object; one without ``impl`` is MJX's JAX) runs on MuJoCo Warp."""
     return getattr(config, "impl", "jax") == "warp"
+
+
+NOT_ON_WARP = "it selects and slices mjx.Data by environment, and MuJoCo Warp shares its contact buffer by the whole batch"
+"""Why the features ``refuse_warp`` names do not run on warp yet."""
+
+
+def refuse_warp(config, feature: str) -> None:
+    """Refuses, in one line, ``feature`` (one that does not run on MuJoCo Warp yet) for a task config on ``warp``."""
+    if on_warp(config):
+        raise ConfigError(f"invalid config value for 'impl': {feature} does not run on 'warp' yet: {NOT_ON_WARP}; use impl='jax'")
 
 
 def sized_for(config, worlds: int):
@@ -142,16 +167,11 @@ class MjxTask(Env):
     """
 
     name: str = "task"
-    WARP_LACKS: str = ""
-    """What this task needs that MJX's Warp implementation does not give ('' if nothing): a
-    task that sets it refuses ``impl="warp"`` naming it."""
 
     def _load_model(self, mj_model: mujoco.MjModel) -> None:
         """Puts ``mj_model`` on the device under ``self.config.impl`` (``jax`` for a config without one)."""
         self._mj_model = mj_model
         self._impl = getattr(getattr(self, "config", None), "impl", "jax")
-        if self._impl == "warp" and self.WARP_LACKS:
-            raise ConfigError(f"invalid config value for 'impl': {self.name} cannot run on 'warp': {self.WARP_LACKS}; use impl='jax'")
         self._mjx_model = put_model(mj_model, self._impl, self.name)
         if self._impl == "warp":
             check(self.config.warp_max_worlds > 0, "warp_max_worlds",
@@ -171,6 +191,16 @@ class MjxTask(Env):
         constraints = int(jax_data._impl.efc_J.shape[0])
         return mjx.make_data(self._mj_model, impl="warp", naconmax=max(contacts, 1) * self.config.warp_max_worlds,
                              njmax=max(constraints, 1))  # fmt: skip
+
+    def touch_sensors(self, pairs) -> np.ndarray:
+        """sensordata addresses of the touch sensors (``add_touch_sensors``) of ``pairs``, in their order."""
+        ids = [self.name_to_id(mujoco.mjtObj.mjOBJ_SENSOR, f"{TOUCH_SENSOR_PREFIX}{geom1}:{geom2}") for geom1, geom2 in pairs]
+        return np.asarray(self._mj_model.sensor_adr[ids], np.int32)
+
+    @staticmethod
+    def touching(data: mjx.Data, sensors: np.ndarray) -> jax.Array:
+        """Bool per address of ``sensors`` (``touch_sensors``): the pair touched in the last physics step."""
+        return data.sensordata[sensors] > 0
 
     @property
     def mj_model(self) -> mujoco.MjModel:

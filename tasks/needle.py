@@ -187,7 +187,7 @@ from mujoco import mjx
 from mjx_dex import math as qmath
 from mjx_dex.config import check
 from mjx_dex.domain import WrapperConfig
-from mjx_dex.task import WARP_LACKS_CONTACTS, CURRICULUM_SWITCHED, MjxTask, PhysicsConfig, State, carry_over, check_action_shape, observation_slices
+from mjx_dex.task import CURRICULUM_SWITCHED, MjxTask, add_touch_sensors, PhysicsConfig, State, carry_over, check_action_shape, observation_slices
 
 ARM_JOINTS = ("outer_yaw", "outer_pitch", "insertion", "instrument_roll", "wrist_pitch", "wrist_yaw")
 JAW_JOINTS = ("jaw_left", "jaw_right")
@@ -588,18 +588,21 @@ def handover_phase(arm1_holding, arm1_touching, arm2_holding, height_m, lift_hei
 class NeedleTask(MjxTask):
     """Needle approach, grasp and lift with one PSM-like arm, or the two-arm handover (module docstring)."""
 
-    WARP_LACKS = WARP_LACKS_CONTACTS
-
     def __init__(self, config: NeedleConfig = NeedleConfig()):
         self.config = config
         self.name = "needle_handover" if config.task == "handover" else "needle_lift"
         xml = resources.files("mjx_dex.tasks") / "assets" / f"{self.name}.xml"
+        n = config.n_arms
+        jaws = [[f"psm{a}_{j}" for j in JAW_JOINTS] for a in range(1, n + 1)]
+        needle = [f"needle_{k}" for k in range(NUM_NEEDLE_GEOMS)]
+        touches = [(jaw, part) for arm in jaws for jaw in arm for part in needle] + [("table", part) for part in needle]
         with resources.as_file(xml) as path:
-            mj_model = mujoco.MjModel.from_xml_path(str(path))
+            spec = mujoco.MjSpec.from_file(str(path))
+        add_touch_sensors(spec, touches)
+        mj_model = spec.compile()
         mj_model.opt.timestep = config.sim_dt_s
         self._load_model(mj_model)
         obj = mujoco.mjtObj
-        n = config.n_arms
 
         joints = [[self.name_to_id(obj.mjOBJ_JOINT, f"psm{a}_{j}") for j in ARM_JOINTS + JAW_JOINTS] for a in range(1, n + 1)]
         if [int(mj_model.jnt_qposadr[j]) for arm in joints for j in arm] != list(range(8 * n)):
@@ -619,9 +622,8 @@ class NeedleTask(MjxTask):
         self._tip_site = self.name_to_id(obj.mjOBJ_SITE, "needle_tip")
         self._tail_site = self.name_to_id(obj.mjOBJ_SITE, "needle_tail")
         self._needle_body = self.name_to_id(obj.mjOBJ_BODY, "needle")
-        self._jaw_geoms = [[self.name_to_id(obj.mjOBJ_GEOM, f"psm{a}_{j}") for j in JAW_JOINTS] for a in range(1, n + 1)]
-        self._needle_geoms = jnp.array([self.name_to_id(obj.mjOBJ_GEOM, f"needle_{k}") for k in range(NUM_NEEDLE_GEOMS)])
-        self._table_geom = self.name_to_id(obj.mjOBJ_GEOM, "table")
+        self._jaw_touch = [[self.touch_sensors([(jaw, part) for part in needle]) for jaw in arm] for arm in jaws]
+        self._table_touch = self.touch_sensors([("table", part) for part in needle])
 
         home = np.zeros(mj_model.nq, np.float32)
         for a in range(n):
@@ -663,8 +665,9 @@ class NeedleTask(MjxTask):
         turn = qmath.quat_from_axis_angle(jnp.array([0.0, 0.0, 1.0]), yaw)
         qpos = qpos.at[needle: needle + 2].add(offset)
         qpos = qpos.at[needle + 3: needle + 7].set(qmath.quat_mul(turn, qpos[needle + 3: needle + 7]))
+        # no physics step yet, so the touch sensors read 0; the arms start clear of the needle
+        # (jaws open, at home), so nothing the reset state reports depends on them
         data = mjx.kinematics(self.mjx_model, self._init_data.replace(qpos=qpos, ctrl=self._home_ctrl))
-        data = mjx.collision(self.mjx_model, data)
         zero = jnp.zeros((), jnp.float32)
         targets = [self._site_pose(data, site) for site in self._ee_sites]
         info = {
@@ -874,18 +877,12 @@ class NeedleTask(MjxTask):
         ee = qmath.quat_from_matrix(data.site_xmat[self._ee_sites[arm]])
         return qmath.quat_to_rotation_vector(qmath.relative_rotation(ee, self._nearest_grasp_quat(data, arm)))
 
-    def _touching(self, data: mjx.Data, geom: int, others: jax.Array) -> jax.Array:
-        contact = getattr(data, "_impl", data).contact
-        g0, g1 = contact.geom[:, 0], contact.geom[:, 1]
-        pair = ((g0 == geom) & jnp.isin(g1, others)) | ((g1 == geom) & jnp.isin(g0, others))
-        return jnp.any((contact.dist < 0.0) & pair)
-
     def jaw_contacts(self, data: mjx.Data, arm: int) -> jax.Array:
         """(2,) 1.0 where the arm's left / right jaw touches the needle (a penetrating contact of the last substep)."""
-        return jnp.stack([self._touching(data, jaw, self._needle_geoms) for jaw in self._jaw_geoms[arm]]).astype(jnp.float32)
+        return jnp.stack([jnp.any(self.touching(data, jaw)) for jaw in self._jaw_touch[arm]]).astype(jnp.float32)
 
     def needle_on_table(self, data: mjx.Data) -> jax.Array:
-        return self._touching(data, self._table_geom, self._needle_geoms).astype(jnp.float32)
+        return jnp.any(self.touching(data, self._table_touch)).astype(jnp.float32)
 
     def _measures(self, data: mjx.Data, info) -> dict[str, jax.Array]:
         cfg, n = self.config, self.config.n_arms

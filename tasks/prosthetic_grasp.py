@@ -139,7 +139,7 @@ from mujoco import mjx
 from mjx_dex import math as qmath
 from mjx_dex.config import check
 from mjx_dex.domain import WrapperConfig
-from mjx_dex.task import WARP_LACKS_CONTACTS, MjxTask, PhysicsConfig, State, carry_over, check_action_shape, observation_slices
+from mjx_dex.task import MjxTask, add_touch_sensors, PhysicsConfig, State, carry_over, check_action_shape, observation_slices
 
 OBJECT_NAMES = ("box", "cylinder", "sphere", "thin_box", "large_box")
 WRIST_JOINTS = ("wrist_x", "wrist_y", "wrist_z", "wrist_yaw")
@@ -306,15 +306,18 @@ class ProstheticGrasp(MjxTask):
     """Grasp and lift one of five objects with an underactuated prosthetic hand (module docstring)."""
 
     name = "prosthetic_grasp"
-    WARP_LACKS = WARP_LACKS_CONTACTS
     discrete_actions = DISCRETE_ACTIONS
     discrete_action_names = DISCRETE_ACTION_NAMES
 
     def __init__(self, config: ProstheticGraspConfig = ProstheticGraspConfig()):
         self.config = config
         xml = resources.files("mjx_dex.tasks") / "assets" / "prosthetic_grasp.xml"
+        # touches: each digit's proximal and distal link against each object
+        touches = [(f"{digit}_{link}", name) for digit in DIGITS for link in ("proximal", "distal") for name in OBJECT_NAMES]
         with resources.as_file(xml) as path:
-            mj_model = mujoco.MjModel.from_xml_path(str(path))
+            spec = mujoco.MjSpec.from_file(str(path))
+        add_touch_sensors(spec, touches)
+        mj_model = spec.compile()
         mj_model.opt.timestep = config.sim_dt_s
         self._load_model(mj_model)
         obj = mujoco.mjtObj
@@ -354,12 +357,9 @@ class ProstheticGrasp(MjxTask):
         if np.any(gravcomp[bodies] != 1.0) or not np.all(gravcomp[1 : min(bodies)] == 1.0):
             raise ValueError(f"{self.name}: the model must compensate gravity on the hand and on every (parked) object")
         self._base_gravcomp = jnp.array(gravcomp)
-        # contacts: which object (index into OBJECT_NAMES) and which digit (into DIGITS) each geom is, -1 if none
-        geom_object, geom_digit = np.full(mj_model.ngeom, -1, np.int32), np.full(mj_model.ngeom, -1, np.int32)
-        geom_object[geoms] = np.arange(len(OBJECT_NAMES))
-        for i, digit in enumerate(DIGITS):
-            geom_digit[[self.name_to_id(obj.mjOBJ_GEOM, f"{digit}_{link}") for link in ("proximal", "distal")]] = i
-        self._geom_object, self._geom_digit = jnp.array(geom_object), jnp.array(geom_digit)
+        self._touch = self.touch_sensors(touches)
+        self._touch_digit = jnp.array([DIGITS.index(link.rsplit("_", 1)[0]) for link, _ in touches], jnp.int32)
+        self._touch_object = jnp.array([OBJECT_NAMES.index(name) for _, name in touches], jnp.int32)
 
         self._grasp_site = self.name_to_id(obj.mjOBJ_SITE, "grasp_center")
         self._camera_site = self.name_to_id(obj.mjOBJ_SITE, "palm_center")
@@ -527,10 +527,8 @@ class ProstheticGrasp(MjxTask):
     def digits_touching(self, data: mjx.Data, object_id: jax.Array) -> jax.Array:
         """(5,) float32, 1 where the digit (``DIGITS`` order) touches object ``object_id``: a
         penetrating contact of its proximal or distal link with the object in the last substep."""
-        contact = getattr(data, "_impl", data).contact
-        digit = jnp.max(self._geom_digit[contact.geom], axis=1)
-        touches = (contact.dist < 0.0) & (jnp.max(self._geom_object[contact.geom], axis=1) == object_id)
-        return jnp.any(touches[:, None] & (digit[:, None] == jnp.arange(len(DIGITS))), axis=0).astype(jnp.float32)
+        touches = self.touching(data, self._touch) & (self._touch_object == object_id)
+        return jnp.zeros(len(DIGITS), jnp.float32).at[self._touch_digit].max(touches.astype(jnp.float32))
 
     def _measures(self, data: mjx.Data, object_id: jax.Array) -> dict[str, jax.Array]:
         position, quat = self.object_pose(data, object_id)

@@ -151,7 +151,7 @@ from mujoco import mjx
 from mjx_dex import math as qmath
 from mjx_dex.config import check
 from mjx_dex.domain import WrapperConfig
-from mjx_dex.task import WARP_LACKS_CONTACTS, MjxTask, PhysicsConfig, State, carry_over, check_action_shape, observation_slices
+from mjx_dex.task import MjxTask, add_touch_sensors, PhysicsConfig, State, carry_over, check_action_shape, observation_slices
 
 ARM_JOINTS = tuple(f"joint{i}" for i in range(1, 8))
 FINGER_JOINTS = ("finger_left", "finger_right")
@@ -159,6 +159,8 @@ HOME_QPOS_RAD = (0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785)
 """The arm's reset posture, the Franka Panda's "ready" posture (rad)."""
 INNER_LINKS = ("link1", "link2", "link3", "link4")
 """The arm links from the base to the elbow: their tool pairs are ``inner_link_contacts``."""
+PAD_TOUCHES = (("pad_left", "handle"), ("pad_right", "handle"))
+"""The touch sensors (``mjx_dex.task.add_touch_sensors``) read as ``pad_contacts``."""
 FINGER_OPEN_M = 0.04
 """Finger travel: a finger's servo target is FINGER_OPEN_M (1 - closure)."""
 WORKSPACE_CENTRE_M = (0.0, 0.0, 0.333)
@@ -324,7 +326,6 @@ class SpaceGrasp(MjxTask):
     """Grasp a free-floating tool by its handle with a 7-DoF arm in zero gravity (module docstring)."""
 
     name = "space_grasp"
-    WARP_LACKS = WARP_LACKS_CONTACTS
 
     def __init__(self, config: SpaceGraspConfig = SpaceGraspConfig()):
         self.config = config
@@ -334,6 +335,7 @@ class SpaceGrasp(MjxTask):
         if not config.inner_link_contacts:
             for pair in [p for p in spec.pairs if {p.geomname1, p.geomname2} & set(INNER_LINKS)]:
                 spec.delete(pair)
+        add_touch_sensors(spec, PAD_TOUCHES)
         mj_model = spec.compile()
         mj_model.opt.timestep = config.sim_dt_s
         self._load_model(mj_model)
@@ -358,8 +360,7 @@ class SpaceGrasp(MjxTask):
             raise ValueError(f"{self.name}: the tool's centre of mass must be its body origin")
         self._handle_offset = jnp.array(mj_model.site_pos[self._handle_site], jnp.float32)
         self._tool_quat0 = jnp.array(mj_model.qpos0[12:16], jnp.float32)
-        self._pads = (self.name_to_id(obj.mjOBJ_GEOM, "pad_left"), self.name_to_id(obj.mjOBJ_GEOM, "pad_right"))
-        self._handle_geom = self.name_to_id(obj.mjOBJ_GEOM, "handle")
+        self._pad_touch = self.touch_sensors(PAD_TOUCHES)
 
         self._home_qpos = jnp.array([*HOME_QPOS_RAD, FINGER_OPEN_M, FINGER_OPEN_M], jnp.float32)
         self._workspace_centre = jnp.array(WORKSPACE_CENTRE_M, jnp.float32)
@@ -545,15 +546,7 @@ class SpaceGrasp(MjxTask):
 
     def pad_contacts(self, data: mjx.Data) -> jax.Array:
         """(2,) 1.0 where the left / right pad touches the handle (penetrating contact of the last substep)."""
-        contact = getattr(data, "_impl", data).contact
-        touching = contact.dist < 0.0
-
-        def touches(geom):
-            pair = (contact.geom[:, 0] == geom) & (contact.geom[:, 1] == self._handle_geom)
-            pair |= (contact.geom[:, 1] == geom) & (contact.geom[:, 0] == self._handle_geom)
-            return jnp.any(touching & pair)
-
-        return jnp.stack([touches(pad) for pad in self._pads]).astype(jnp.float32)
+        return self.touching(data, self._pad_touch).astype(jnp.float32)
 
     def _measures(self, data: mjx.Data, info) -> dict[str, jax.Array]:
         cfg = self.config

@@ -420,3 +420,52 @@ def test_the_added_pairs_are_clear_in_the_rest_states(name, model, data, pairs):
     for pair in pairs:
         assert has_pair(model, *pair)
         assert geom_distance(model, data, *pair) > 0.0, pair
+
+
+# -- the touch sensors the tasks read -----------------------------------------------------
+
+TOUCH_TASKS = ("needle_lift", "needle_handover", "space_grasp", "prosthetic_grasp")
+
+
+def free_body_qpos(model, geom: int) -> int | None:
+    """qpos address of the free joint that moves ``geom``'s body, None if it has none."""
+    body = model.geom_bodyid[geom]
+    joint = model.body_jntadr[body]
+    if model.body_jntnum[body] == 1 and model.jnt_type[joint] == mujoco.mjtJoint.mjJNT_FREE:
+        return int(model.jnt_qposadr[joint])
+    return None
+
+
+@pytest.mark.parametrize("name", TOUCH_TASKS)
+def test_a_touch_sensor_counts_its_pairs_penetrating_contacts(name):
+    """Each touch sensor a task reads (``mjx_dex.task.add_touch_sensors``) holds the number of
+    contacts between its two geoms with distance < 0, the test the tasks made on mjx.Data's
+    contacts before: every pair in turn is brought into contact (the free body moved so that the
+    other geom's centre lies on its geom's surface, size[0] from its centre along the world x
+    axis: a small link wholly inside a large object has no contact), and every sensor is checked
+    in each state (MuJoCo C on the task's compiled model)."""
+    from mjx_dex.task import TOUCH_SENSOR_PREFIX
+
+    model = tasks.make(name).mj_model
+    sensors = [s for s in range(model.nsensor) if model.sensor(s).name.startswith(TOUCH_SENSOR_PREFIX)]
+    pairs = {(int(model.sensor_objid[s]), int(model.sensor_refid[s])) for s in sensors}
+    assert sensors and all(model.sensor_objtype[s] == model.sensor_reftype[s] == mujoco.mjtObj.mjOBJ_GEOM for s in sensors)
+    touched = 0
+    for s in sensors:
+        geom1, geom2 = int(model.sensor_objid[s]), int(model.sensor_refid[s])
+        moved, fixed = (geom1, geom2) if free_body_qpos(model, geom1) is not None else (geom2, geom1)
+        adr = free_body_qpos(model, moved)
+        assert adr is not None, f"{model.sensor(s).name}: neither geom is on a free body"
+        data = mujoco.MjData(model)
+        mujoco.mj_kinematics(model, data)
+        rotation = data.xmat[model.geom_bodyid[moved]].reshape(3, 3)
+        surface = np.array([model.geom_size[moved][0], 0.0, 0.0])
+        data.qpos[adr : adr + 3] = data.geom_xpos[fixed] + surface - rotation @ model.geom_pos[moved]
+        mujoco.mj_forward(model, data)
+        for t in sensors:
+            ids = {int(model.sensor_objid[t]), int(model.sensor_refid[t])}
+            count = sum(1 for c in data.contact[: data.ncon] if {c.geom1, c.geom2} == ids and c.dist < 0.0)
+            assert data.sensordata[model.sensor_adr[t]] == count, (model.sensor(s).name, model.sensor(t).name)
+        touched += data.sensordata[model.sensor_adr[s]] > 0
+    colliding = sum(has_pair(model, model.geom(a).name, model.geom(b).name) for a, b in pairs)
+    assert touched == colliding > 0

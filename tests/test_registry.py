@@ -39,18 +39,11 @@ def test_every_task_runs_on_mjx_jax_by_default_and_refuses_an_unknown_impl():
 
 
 def test_warp_is_refused_in_one_line_where_it_cannot_run(monkeypatch):
-    """Tasks that read per-environment contacts refuse warp whatever is installed; the others
-    where warp-lang is missing or JAX runs on neither a GPU nor the CPU."""
+    """Where warp-lang is missing or JAX runs on neither a GPU nor the CPU."""
     from mujoco.mjx import warp as mjx_warp
 
     from mjx_dex import task as task_module
 
-    for name in ("needle_lift", "needle_handover", "prosthetic_grasp", "space_grasp"):
-        with pytest.raises(ConfigError) as refused:
-            tasks.make(name, impl="warp")
-        assert str(refused.value) == (
-            f"invalid config value for 'impl': {name} cannot run on 'warp': {task_module.WARP_LACKS_CONTACTS}; use impl='jax'"
-        )
     monkeypatch.setattr(mjx_warp, "WARP_INSTALLED", False)
     with pytest.raises(ConfigError) as refused:
         tasks.make("kinesthetic_rotate", impl="warp", warp_max_worlds=8)
@@ -60,6 +53,20 @@ def test_warp_is_refused_in_one_line_where_it_cannot_run(monkeypatch):
     monkeypatch.setattr(task_module.jax, "default_backend", lambda: "tpu")
     with pytest.raises(ConfigError, match="JAX runs on tpu here; MuJoCo Warp needs a CUDA GPU"):
         task_module.put_model(tasks.make("hand_block").mj_model, "warp", "hand_block")
+
+
+def test_what_does_not_run_on_warp_yet_is_refused_in_one_line():
+    """The gym vector environment (and eval's --video, through the same check) on a warp task config."""
+    import types
+
+    from mjx_dex import gym as mjx_gym
+    from mjx_dex.task import NOT_ON_WARP
+
+    config = tasks.default_config("needle_lift", impl="warp", warp_max_worlds=4)
+    with pytest.raises(ConfigError) as refused:
+        mjx_gym.MjxVectorEnv(types.SimpleNamespace(config=config), 4)
+    assert str(refused.value) == ("invalid config value for 'impl': mjx_dex.gym's vector environment does not run on 'warp' yet: "
+                                  f"{NOT_ON_WARP}; use impl='jax'")  # fmt: skip
 
 
 def test_a_warp_run_sizes_its_contact_buffer_and_refuses_a_smaller_one_naming_the_field():
