@@ -74,10 +74,12 @@ def test_the_report_covers_the_smoke_arms_their_reward_terms_and_terminations(ex
         assert (experiment_dir / image).exists(), image
 
 
-SAME_TRAINING = {"rtol": 1e-4, "atol": 1e-8}
+SAME_TRAINING = {"rtol": 1e-3, "atol": 1e-6}
 """How close two runs of the same training are when their programs differ (the reward set is part
-of the compiled task): XLA rounds them differently on some CPUs (AVX-512: parameters 1e-5 apart
-relatively after one iteration, returns 4e-7; bit for bit with --xla_cpu_max_isa=AVX2)."""
+of the compiled task): XLA rounds them differently (AVX-512 before the touch sensors: parameters
+1e-5 apart relatively after one iteration; with them, on AVX2 too: parameters up to 7.6e-8 apart,
+4e-4 relatively on values near 1e-4, and a reward term 1.3e-4 relatively). The sparse set's
+update moves the parameters far beyond this (the last test)."""
 
 
 def test_the_switch_run_changes_reward_set_at_its_step(experiment_dir):
