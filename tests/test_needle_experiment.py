@@ -74,18 +74,33 @@ def test_the_report_covers_the_smoke_arms_their_reward_terms_and_terminations(ex
         assert (experiment_dir / image).exists(), image
 
 
-SAME_TRAINING = {"rtol": 1e-3, "atol": 1e-6}
+SAME_TRAINING_RTOL = 1e-3
 """How close two runs of the same training are when their programs differ (the reward set is part
-of the compiled task): XLA rounds them differently (AVX-512 before the touch sensors: parameters
-1e-5 apart relatively after one iteration; with them, on AVX2 too: parameters up to 7.6e-8 apart,
-4e-4 relatively on values near 1e-4, and a reward term 1.3e-4 relatively). The sparse set's
-update moves the parameters far beyond this (the last test)."""
+of the compiled task): XLA rounds them differently, and the resting needle's contacts carry the
+difference on. At the suite's optimisation level 0 (tests/xla_options.py, AVX2) the needle's angular
+speed of lift_dense and lift_dense_then_sparse is 9-36% apart after iteration 1's 4 steps (at 1e-3
+rad/s, rounding noise), their reward terms up to 1.3e-4 relatively (angular_stability). Both arms
+are bit for bit the same when compiled at level 3, or when lift_dense is a dense-then-sparse run
+whose switch never comes (the same program): the difference is rounding, not training."""
+
+
+def adam_reach(agent) -> float:
+    """How far apart one weight of two runs from the same parameters can be after one iteration:
+    Adam moves a weight by at most lr in its first step and about 1.7 lr in its second (bias
+    corrected, beta 0.9 / 0.999), so two runs whose gradients disagree in sign (the first-layer
+    weights of inputs at rounding noise, such as a resting needle's velocities) end up to about
+    2 x 2 lr x updates apart; a different initialisation is 10-100x further."""
+    return 4.0 * agent.learning_rate * agent.num_minibatches * agent.num_epochs
+
+
+def distance(a, b) -> float:
+    return float(np.sqrt(sum(np.sum((np.asarray(x) - np.asarray(y)) ** 2) for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b)))))
 
 
 def test_the_switch_run_changes_reward_set_at_its_step(experiment_dir):
     """lift_dense_then_sparse (smoke: sparse from env step 5, 4-step episodes, 4 steps per iteration):
     iteration 1's training episodes paid only dense terms, those of lift_dense (the same agent and
-    seeds, so far the same training; equal to float rounding, ``SAME_TRAINING``), iteration 2's only
+    seeds, so far the same training; equal to float rounding, ``SAME_TRAINING_RTOL``), iteration 2's only
     sparse ones."""
     def returns(run_name, terms):
         rows = report.read_csv(str(experiment_dir / run_name / "train.csv"))
@@ -96,17 +111,18 @@ def test_the_switch_run_changes_reward_set_at_its_step(experiment_dir):
     assert sorted(switch) == [(1, 0), (1, 1), (2, 0), (2, 1)]
     for seed in (0, 1):
         before, after = switch[1, seed], switch[2, seed]
-        assert {k: before[k] for k in nd.DENSE_TERMS} == pytest.approx(dense[1, seed], rel=SAME_TRAINING["rtol"])
+        assert {k: before[k] for k in nd.DENSE_TERMS} == pytest.approx(dense[1, seed], rel=SAME_TRAINING_RTOL)
         assert before["approach"] > 0
         assert all(before[k] == 0.0 for k in set(nd.SPARSE_TERMS) - {"action_rate"})
         assert all(after[k] == 0.0 for k in set(nd.DENSE_TERMS) - {"action_rate"}) and after["pass_target"] < 0
 
 
 def test_the_switch_run_continues_with_the_same_parameters_and_optimiser(experiment_dir):
-    """One checkpoint lineage: at iteration 1 (dense) the switch run's parameters are lift_dense's (to
-    float rounding, ``SAME_TRAINING``); iteration 2 (sparse) continued from them: Adam's step count
-    holds the updates of both iterations, the environments' clock ran on, and the parameters now
-    differ from lift_dense's by far more than rounding."""
+    """One checkpoint lineage: at iteration 1 (dense) the switch run's parameters are lift_dense's (the
+    same initialisation and training; weights of inputs at rounding noise within ``adam_reach``);
+    iteration 2 (sparse) continued from them: Adam's step count holds the updates of both
+    iterations, the environments' clock ran on, and the parameters are now further from
+    lift_dense's than rounding took them (measured 4x on a 2-core AVX2 CPU)."""
     experiments = dict(configs.smoke(configs.needle()).runs())
 
     def checkpoints(run_name):
@@ -117,15 +133,14 @@ def test_the_switch_run_continues_with_the_same_parameters_and_optimiser(experim
         return [Checkpointer(str(directory)).restore_state(like, step) for step in (1, 2)]
 
     (first, second), (dense_first, dense_second) = checkpoints("lift_dense_then_sparse"), checkpoints("lift_dense")
-    jax.tree.map(lambda a, b: np.testing.assert_allclose(a, b, **SAME_TRAINING), first.params, dense_first.params)
     agent = experiments["lift_dense_then_sparse"].agent
+    jax.tree.map(lambda a, b: np.testing.assert_allclose(a, b, rtol=0, atol=adam_reach(agent)), first.params, dense_first.params)
     updates = agent.num_minibatches * agent.num_epochs
     np.testing.assert_array_equal(optax.tree_utils.tree_get(first.opt_state, "count"), [updates, updates])
     np.testing.assert_array_equal(optax.tree_utils.tree_get(second.opt_state, "count"), [2 * updates, 2 * updates])
     np.testing.assert_array_equal(first.env_state.metrics["env_steps"], agent.unroll_length)
     np.testing.assert_array_equal(second.env_state.metrics["env_steps"], 2 * agent.unroll_length)
-    differ = jax.tree.map(lambda a, b: not np.allclose(a, b, **SAME_TRAINING), second.params, dense_second.params)
-    assert any(jax.tree.leaves(differ))  # the sparse set's update
+    assert distance(second.params, dense_second.params) > 2 * distance(first.params, dense_first.params)  # the sparse set's update
 
 
 def test_every_run_finishes_and_its_terminations_sum_to_one(experiment_dir):
