@@ -22,6 +22,7 @@ Conventions every task follows:
 """
 
 import dataclasses
+import importlib.metadata
 from typing import Literal
 
 import jax
@@ -139,19 +140,36 @@ def warp_unavailable() -> str:
     return ""
 
 
+def int32_overflows(warp_model) -> list[tuple[str, int]]:
+    """(field, value) of each Python integer of a MuJoCo Warp model (``mjx.Model._impl``)
+    outside int32. MJX's warp calls pass them as 32-bit integers, and mujoco-mjx 4.2.0 fails
+    on them with an OverflowError inside the first step: its sensor-type bitmasks
+    (``sensor_plain_types``, ``sensor_maybe_plain_types``) hold bit ``mjtSensor`` of every
+    sensor type the model has, and types from 31 on (frame velocities and accelerations,
+    geom distances, contact sensors: ``mjSENS_CONTACT`` is 42) do not fit."""
+    values = ((f.name, getattr(warp_model, f.name)) for f in dataclasses.fields(warp_model))
+    return [(name, v) for name, v in values if isinstance(v, int) and not isinstance(v, bool) and not -(2**31) <= v < 2**31]
+
+
 def put_model(mj_model: mujoco.MjModel, impl: str, task_name: str = "task") -> mjx.Model:
     """``mj_model`` on the device under MJX's ``impl``; ``warp`` is refused, in one line naming
-    the reason, where it cannot run. Under ``warp`` the solver's iteration limits stay silent,
-    as under ``jax``: our models set ``opt.iterations`` low on purpose, and MuJoCo Warp would
-    print a warning from every physics step that reaches it."""
+    the reason, where it cannot run (no warp-lang, a backend without CUDA or CPU, a model
+    whose warp call would overflow: ``int32_overflows``). Under ``warp`` the solver's
+    iteration limits stay silent, as under ``jax``: our models set ``opt.iterations`` low on
+    purpose, and MuJoCo Warp would print a warning from every physics step that reaches it."""
     check(impl in IMPLS, "impl", f"{impl!r} is not one of {list(IMPLS)}")
     if impl == "jax":
         return mjx.put_model(mj_model, impl="jax")
     if reason := warp_unavailable():
         raise ConfigError(f"invalid config value for 'impl': {task_name} cannot run on 'warp' here: {reason}; use impl='jax'")
+    model = mjx.put_model(mj_model, impl="warp")
+    if overflows := int32_overflows(model._impl):
+        (name, value), version = overflows[0], importlib.metadata.version("mujoco-mjx")
+        raise ConfigError(f"invalid config value for 'impl': {task_name} cannot run on 'warp' with mujoco-mjx {version}: "
+                          f"MJX passes MuJoCo Warp the model's {name} = {value} (bit {value.bit_length() - 1}: its sensor "
+                          f"types) as a 32-bit integer; use impl='jax'")  # fmt: skip
     from mujoco.mjx.third_party import mujoco_warp
 
-    model = mjx.put_model(mj_model, impl="warp")
     limits = mujoco_warp.OverflowType.ITERATIONS | mujoco_warp.OverflowType.LS_ITERATIONS
     return model.tree_replace({"opt._impl.warn_overflow": int(model.opt._impl.warn_overflow) & ~int(limits)})
 

@@ -1,5 +1,8 @@
 """Task registry: names, overrides, refusals."""
 
+import dataclasses
+import importlib.metadata
+
 import pytest
 
 from mjx_dex import tasks
@@ -55,6 +58,36 @@ def test_warp_is_refused_in_one_line_where_it_cannot_run(monkeypatch):
         task_module.put_model(tasks.make("hand_block").mj_model, "warp", "hand_block")
 
 
+def test_a_model_whose_warp_call_would_overflow_int32_is_refused_in_one_line(monkeypatch):
+    """mujoco-mjx 4.2.0 passes MuJoCo Warp's sensor-type bitmask as a 32-bit integer, and a
+    contact sensor sets its bit 42 (mjSENS_CONTACT): the four tasks that read touches from
+    contact sensors are refused on warp there, naming the field (the real warp model's check,
+    CPU with warp-lang 1.20: space_grasp's sensor_maybe_plain_types = 4398046511104)."""
+    import types
+
+    from mjx_dex import task as task_module
+    from mjx_dex.task import int32_overflows
+
+    @dataclasses.dataclass
+    class WarpModel:
+        nsensor: int = 2
+        has_sensor_history: bool = True
+        sensor_plain_types: int = 1 << 42
+        lowest: int = -(2**31)
+        highest: int = 2**31 - 1
+
+    assert int32_overflows(WarpModel()) == [("sensor_plain_types", 1 << 42)]
+    assert int32_overflows(WarpModel(sensor_plain_types=1 << 30)) == []
+    monkeypatch.setattr(task_module, "warp_unavailable", lambda: "")
+    monkeypatch.setattr(task_module.mjx, "put_model", lambda mj_model, impl: types.SimpleNamespace(_impl=WarpModel()))
+    with pytest.raises(ConfigError) as refused:
+        tasks.make("space_grasp", impl="warp", warp_max_worlds=8)
+    version = importlib.metadata.version("mujoco-mjx")
+    assert str(refused.value) == (f"invalid config value for 'impl': space_grasp cannot run on 'warp' with mujoco-mjx {version}: MJX passes "
+                                  "MuJoCo Warp the model's sensor_plain_types = 4398046511104 (bit 42: its sensor types) as a "
+                                  "32-bit integer; use impl='jax'")  # fmt: skip
+
+
 def test_what_does_not_run_on_warp_yet_is_refused_in_one_line():
     """The gym vector environment (and eval's --video, through the same check) on a warp task config."""
     import types
@@ -70,8 +103,6 @@ def test_what_does_not_run_on_warp_yet_is_refused_in_one_line():
 
 
 def test_a_warp_run_sizes_its_contact_buffer_and_refuses_a_smaller_one_naming_the_field():
-    import dataclasses
-
     from mjx_dex.experiments import configs
     from mjx_dex.task import sized_for
 
