@@ -89,7 +89,20 @@ def resume_config(config, run_dir: str, overrides: dict[str, str]):
     return apply_overrides(runner.saved_experiment(run_dir), overrides)
 
 
-def main(argv: list[str] | None = None) -> int:
+def deadline_after(config, spent_s: float):
+    """``config`` with ``run.stop_after_s`` (a deadline; 0: none) less the ``spent_s`` seconds its
+    command had already run (imports, JAX's start), so the command ends inside the time it was
+    given; at least 1 ms (the run then stops after its first iteration). Configs without a
+    deadline, or without ``run``, are returned as they are."""
+    run = getattr(config, "run", None)
+    if run is None or not getattr(run, "stop_after_s", 0) > 0 or spent_s <= 0:
+        return config
+    return dataclasses.replace(config, run=dataclasses.replace(run, stop_after_s=max(run.stop_after_s - spent_s, 1e-3)))
+
+
+def main(argv: list[str] | None = None, spent_s: float = 0.0) -> int:
+    """The command (``argv``: its arguments); ``spent_s``: the seconds the process had run before
+    it (``runner.process_age_s()`` when run as ``python -m``), which ``run.stop_after_s`` counts in."""
     parser = argparse.ArgumentParser(prog="python -m experiments.run", description=__doc__.splitlines()[0], add_help=False)
     parser.add_argument("-h", "--help", action="store_true", help="show this help; with NAME, also every config field")
     parser.add_argument("name", nargs="?", help="experiment name (see --list)")
@@ -132,6 +145,7 @@ def main(argv: list[str] | None = None) -> int:
         print("\n".join(field_names(config)))
         return 0
     enable_compilation_cache()
+    config = deadline_after(config, spent_s)
     run_experiment = RUNNERS.get(type(config), runner.run)
     try:
         run_dir = run_experiment(config, resume=args.resume)
@@ -143,4 +157,4 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(main(spent_s=runner.process_age_s()))

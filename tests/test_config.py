@@ -161,6 +161,21 @@ def test_fields_an_experiment_only_scales_are_honoured():
     assert config.agent_config("sac", 3.0).actor_learning_rate == pytest.approx(3e-3)
 
 
+def test_a_commands_deadline_counts_the_seconds_its_process_ran_before_the_run():
+    """``python -m experiments.run`` passes its process's age: a deadline of 140 s after 17 s of
+    imports leaves the run 123 s (a hand_block_fast call on an H200 ended 4.4 s late without it)."""
+    from mjx_dex.experiments.run import deadline_after, resolve_config
+
+    config = resolve_config("hand_block_fast", {"run.stop_after_s": "140"})
+    assert deadline_after(config, 17.0).run.stop_after_s == 123.0
+    assert deadline_after(config, 200.0).run.stop_after_s == 1e-3  # no time left: one iteration, then stop
+    assert deadline_after(config, 0.0) is config
+    no_deadline = resolve_config("hand_block_fast", {"run.stop_after_s": "0"})
+    assert deadline_after(no_deadline, 17.0) is no_deadline
+    several_runs = resolve_config("needle", {"run.stop_after_s": "500"}, smoke=True)
+    assert deadline_after(several_runs, 20.0).run.stop_after_s == 480.0
+
+
 def test_hand_block_fast_resolves_and_stops_inside_ten_minutes():
     from mjx_dex.experiments.run import resolve_config
 
