@@ -36,7 +36,7 @@ class RunConfig:
     its evaluation, the checkpoint it would stop with and the report fit inside it, at their last
     measured durations (``runner.time_for_another_iteration``), then checkpoints and stops
     (continue with --resume). From ``python -m experiments.run`` it counts from the process's
-    start (``run.deadline_after``): the config saved with the run holds what was left of it."""
+    start (``experiments.run.deadline_after``): the config saved with the run holds what was left of it."""
     num_devices: int = 0
     """Devices the environments are split over (``--devices``); 0: all of them."""
     filmstrip: bool = True
