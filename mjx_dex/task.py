@@ -166,8 +166,7 @@ def put_model(mj_model: mujoco.MjModel, impl: str, task_name: str = "task") -> m
     if overflows := int32_overflows(model._impl):
         (name, value), version = overflows[0], importlib.metadata.version("mujoco-mjx")
         raise ConfigError(f"invalid config value for 'impl': {task_name} cannot run on 'warp' with mujoco-mjx {version}: "
-                          f"MJX passes MuJoCo Warp the model's {name} = {value} (bit {value.bit_length() - 1}: its sensor "
-                          f"types) as a 32-bit integer; use impl='jax'")  # fmt: skip
+                          f"MJX passes MuJoCo Warp the model's {name} = {value} as a 32-bit integer; use impl='jax'")  # fmt: skip
     from mujoco.mjx.third_party import mujoco_warp
 
     limits = mujoco_warp.OverflowType.ITERATIONS | mujoco_warp.OverflowType.LS_ITERATIONS

@@ -84,8 +84,7 @@ def test_a_model_whose_warp_call_would_overflow_int32_is_refused_in_one_line(mon
         tasks.make("space_grasp", impl="warp", warp_max_worlds=8)
     version = importlib.metadata.version("mujoco-mjx")
     assert str(refused.value) == (f"invalid config value for 'impl': space_grasp cannot run on 'warp' with mujoco-mjx {version}: MJX passes "
-                                  "MuJoCo Warp the model's sensor_plain_types = 4398046511104 (bit 42: its sensor types) as a "
-                                  "32-bit integer; use impl='jax'")  # fmt: skip
+                                  "MuJoCo Warp the model's sensor_plain_types = 4398046511104 as a 32-bit integer; use impl='jax'")  # fmt: skip
 
 
 def test_what_does_not_run_on_warp_yet_is_refused_in_one_line():
