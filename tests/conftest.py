@@ -23,22 +23,20 @@ jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
 
 
 COLD_FILE_SECONDS = {
-    "test_runs.py": 465, "test_benchmark_suite.py": 407, "test_marl.py": 321, "test_needle_experiment.py": 316,
-    "test_pirl.py": 286, "test_grasp_algos.py": 283, "test_brax_compat.py": 253, "test_kinesthetic_experiment.py": 225,
-    "test_eval.py": 213, "test_hand_tasks.py": 187, "test_gym.py": 185, "test_notebooks.py": 149,
-    "test_needle.py": 115, "test_space_grasp.py": 99, "test_wrappers.py": 94, "test_prosthetic_grasp.py": 73,
-    "test_properties.py": 63, "test_packaging.py": 53, "test_reproduce.py": 51, "test_kinesthetic_task.py": 39,
-    "test_multi_critic.py": 38, "test_multi_device.py": 38, "test_ppo.py": 33, "test_render.py": 27,
-    "test_ppo_reference.py": 15, "test_sac.py": 15, "test_kinesthetic_model.py": 12, "test_replay.py": 9,
-    "test_dqn.py": 8, "test_vision.py": 8, "test_acting.py": 7, "test_pca.py": 7, "test_registry.py": 7,
-    "test_bc.py": 6, "test_compile_profile.py": 6, "test_math.py": 4, "test_contacts.py": 3,
-    "test_normalization.py": 3, "test_demos.py": 1, "test_gae.py": 1, "test_ppo_losses.py": 1,
-    "test_reward_scale.py": 1, "test_updates.py": 1, "test_config.py": 1, "test_hand_model.py": 1,
-    "test_suite_split.py": 1,
+    "test_benchmark_suite.py": 371, "test_needle_experiment.py": 367, "test_pirl.py": 362, "test_marl.py": 298,
+    "test_kinesthetic_experiment.py": 256, "test_brax_compat.py": 212, "test_runs.py": 206,
+    "test_grasp_algos.py": 201, "test_eval.py": 163, "test_gym.py": 152, "test_needle.py": 133,
+    "test_notebooks.py": 112, "test_hand_tasks.py": 106, "test_prosthetic_grasp.py": 81, "test_space_grasp.py": 77,
+    "test_wrappers.py": 55, "test_properties.py": 51, "test_packaging.py": 50, "test_ppo.py": 41,
+    "test_kinesthetic_task.py": 31, "test_render.py": 29, "test_multi_critic.py": 29, "test_reproduce.py": 25,
+    "test_ppo_reference.py": 23, "test_multi_device.py": 22, "test_sac.py": 20, "test_dqn.py": 12, "test_pca.py": 10,
+    "test_kinesthetic_model.py": 10, "test_acting.py": 7, "test_bc.py": 6, "test_replay.py": 5, "test_vision.py": 4,
+    "test_normalization.py": 4, "test_ppo_losses.py": 3, "test_math.py": 2, "test_hand_model.py": 1,
+    "test_reward_scale.py": 1, "test_demos.py": 1, "test_contacts.py": 1, "test_gae.py": 1, "test_updates.py": 1,
+    "test_registry.py": 1, "test_config.py": 1, "test_suite_split.py": 1,
 }  # fmt: skip
 """Seconds of one worker per test file with an empty compilation cache, on a 2-core CI machine
-(compile profile of main 623fb48 on a fresh clone, 2026-12-25: 36.7 min wall, the two
-workers 2,103 and 2,023 s; docs/performance.md): the weights of the split between
+(compile profile of main a18c701, docs/performance.md): the weights of the split between
 workers. A file not listed weighs 1 s per test."""
 
 
