@@ -84,17 +84,13 @@ are bit for bit the same when compiled at level 3, or when lift_dense is a dense
 whose switch never comes (the same program): the difference is rounding, not training."""
 
 
-def adam_reach(agent) -> float:
+def adam_reach(learning_rate: float, updates: int) -> float:
     """How far apart one weight of two runs from the same parameters can be after one iteration:
     Adam moves a weight by at most lr in its first step and about 1.7 lr in its second (bias
     corrected, beta 0.9 / 0.999), so two runs whose gradients disagree in sign (the first-layer
     weights of inputs at rounding noise, such as a resting needle's velocities) end up to about
     2 x 2 lr x updates apart; a different initialisation is 10-100x further."""
-    return 4.0 * agent.learning_rate * agent.num_minibatches * agent.num_epochs
-
-
-def distance(a, b) -> float:
-    return float(np.sqrt(sum(np.sum((np.asarray(x) - np.asarray(y)) ** 2) for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b)))))
+    return 4.0 * learning_rate * updates
 
 
 def test_the_switch_run_changes_reward_set_at_its_step(experiment_dir):
@@ -134,12 +130,14 @@ def test_the_switch_run_continues_with_the_same_parameters_and_optimiser(experim
 
     (first, second), (dense_first, dense_second) = checkpoints("lift_dense_then_sparse"), checkpoints("lift_dense")
     agent = experiments["lift_dense_then_sparse"].agent
-    jax.tree.map(lambda a, b: np.testing.assert_allclose(a, b, rtol=0, atol=adam_reach(agent)), first.params, dense_first.params)
     updates = agent.num_minibatches * agent.num_epochs
+    reach = adam_reach(agent.learning_rate, updates)
+    jax.tree.map(lambda a, b: np.testing.assert_allclose(a, b, rtol=0, atol=reach), first.params, dense_first.params)
     np.testing.assert_array_equal(optax.tree_utils.tree_get(first.opt_state, "count"), [updates, updates])
     np.testing.assert_array_equal(optax.tree_utils.tree_get(second.opt_state, "count"), [2 * updates, 2 * updates])
     np.testing.assert_array_equal(first.env_state.metrics["env_steps"], agent.unroll_length)
     np.testing.assert_array_equal(second.env_state.metrics["env_steps"], 2 * agent.unroll_length)
+    distance = lambda a, b: float(optax.tree_utils.tree_norm(optax.tree_utils.tree_sub(a, b)))
     assert distance(second.params, dense_second.params) > 2 * distance(first.params, dense_first.params)  # the sparse set's update
 
 
